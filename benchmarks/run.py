@@ -1,7 +1,8 @@
-"""trafficjax against peers on the same corridor, side by side in one run (benchmarks/README.md).
+"""trafficjax against peers on the same work, side by side in one run (benchmarks/README.md).
 
     pip install -e ".[bench]"                       # UXsim (with its C++ engine), sym-metanet, casadi
-    python benchmarks/run.py                        # ~5 min on 2 cores; results/peers.json + results/peers.md
+    python benchmarks/run.py                        # ~12 min on 2 cores; results/peers.json + results/peers.md
+    python benchmarks/run.py --items metanet sym-metanet-mapaccum   # some items only
     python benchmarks/run.py --quick                # tiny sizes (tests/test_benchmarks.py)
 
 Items, each in its own process, in alternating order over ``--rounds``, medians of all calls:
@@ -13,17 +14,24 @@ Items, each in its own process, in alternating order over ``--rounds``, medians 
 3. ``numpy``: a plain NumPy batched CTM of the corridor (``corridor.NumpyCTM``), and ``bare``:
    the elementwise roofline kernel (``common.bare_kernel``) of the same array size;
 4. ``scaling``: trafficjax at one batch size with the corridor ×1, ×4, ×16 long (cells ×1, ×4,
-   ×16) and with the horizon ×4: episodes/s, compile time, memory.
+   ×16) and with the horizon ×4: episodes/s, compile time, memory;
+5. ``metanet``: METANET on ``hegyi2005`` (no control, 900 steps of 10 s) with ``batched_rollout``
+   as in 1, against sym-metanet's CasADi function of the same network (``metanet_peer.py``):
+   ``sym-metanet-loop`` (a Python loop of one-step calls), ``sym-metanet-mapaccum`` (one
+   ``Function.mapaccum`` call per episode) and ``sym-metanet-map`` (that function ``.map``-ped
+   over the batch on one thread per core);
+6. ``dqn``: DQN training throughput (control steps/s, gradient steps/s) from
+   ``bench_dqn.measure`` at each number of parallel environments.
 
-Every engine reports vehicles arrived and TTS, so readers see the same traffic was simulated;
-ratios (trafficjax / peer) are computed pair by pair. Extension points (not run here): METANET
-against sym-metanet's CasADi ``mapaccum`` on ``hegyi2005`` (see ``bench_metanet.py`` for the
-trafficjax side) and DQN training throughput (``bench_dqn.py``).
+Every simulator reports its measures (vehicles arrived and TTS on the corridor, TTS on
+``hegyi2005``), so readers see the same traffic was simulated; ratios (trafficjax / peer) are
+computed pair by pair, with the issue's targets marked.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import statistics
 import sys
@@ -34,12 +42,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import common, corridor  # noqa: E402
 
-PEERS = {"uxsim": "uxsim", "uxsim-cpp": "uxsim", "sym-metanet": "sym_metanet"}
-ITEMS = ("trafficjax", "uxsim", "uxsim-cpp", "numpy", "bare", "scaling")
+PEERS = {"uxsim": ("uxsim",), "sym-metanet": ("sym_metanet", "casadi")}  # peer -> modules it needs
+SYM_METANET = ("sym-metanet-loop", "sym-metanet-mapaccum", "sym-metanet-map")
+ITEMS = ("trafficjax", "uxsim", "uxsim-cpp", "numpy", "bare", "scaling", "metanet", *SYM_METANET, "dqn")
+CORRIDOR_ITEMS, METANET_ITEMS = ITEMS[:6], ("metanet", *SYM_METANET)
+TARGETS = {"uxsim-cpp": 150.0, "sym-metanet-mapaccum": 30.0}  # issue 8: trafficjax at batch >= 1024 / peer
 
 
-def available(module: str) -> bool:
-    return importlib.util.find_spec(module) is not None
+def available(peer: str) -> bool:
+    return all(importlib.util.find_spec(module) is not None for module in PEERS[peer])
 
 
 def _time_calls(fn, reps: int, min_total_s: float = 0.5) -> list[float]:
@@ -53,29 +64,94 @@ def _time_calls(fn, reps: int, min_total_s: float = 0.5) -> list[float]:
     return times
 
 
-def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int) -> dict:
+def _trafficjax_rollout(model, scenario, net, batch: int, horizon_s: float, reps: int) -> dict:
+    """``batched_rollout(model, no_control())`` timed as ``simulate`` compiles it (``compiler_options``)."""
+    from trafficjax.control.basic import no_control
+    from trafficjax.rollout import batched_rollout, compiler_options, n_steps, seed_keys
+
+    run = batched_rollout(model, no_control(), horizon_s)
+    timing = common.time_jitted(
+        run, net, scenario.demand(), seed_keys(0, batch), reps=reps, compiler_options=compiler_options()
+    )
+    timing["measures"] = timing.pop("output").measures
+    return {**timing, "cells": net.topo.n_cells, "steps": n_steps(net, horizon_s)}
+
+
+def _sym_metanet(item: str, batch: int, horizon_s: float, reps: int) -> dict:
+    """sym-metanet's CasADi function of ``hegyi2005``: a step loop, ``mapaccum``, or its ``map``."""
+    import os
+
+    import casadi
+    import numpy as np
+    import sym_metanet
+
+    import trafficjax  # noqa: F401 - reads the scenario; imported before the build is timed
+    from benchmarks import metanet_peer
+
+    t0 = time.perf_counter()
+    step, x0, segments, step_s = metanet_peer.step_function()
+    steps = round(horizon_s / step_s)
+    demand = metanet_peer.demands(steps)
+    threads = len(os.sched_getaffinity(0))
+    out = {"steps": steps, "cells": segments, "versions": {"sym_metanet": sym_metanet.__version__}}
+    out["versions"]["casadi"] = casadi.__version__
+    result = {}
+    if item == "sym-metanet-loop":
+        out["compile_s"] = time.perf_counter() - t0
+        call = lambda: result.update(TTS=metanet_peer.loop_episode(step, x0, demand))  # noqa: E731
+        batch = 1
+    else:
+        batch = batch if item == "sym-metanet-map" else 1
+        fn = metanet_peer.mapaccum_function(step, steps, batch, threads)
+        out["compile_s"] = time.perf_counter() - t0  # building the symbolic functions (CasADi's VM, no codegen)
+        x0s, demands = np.tile(x0[:, None], (1, batch)), np.tile(demand, (1, batch))
+        out["threads"] = threads if item == "sym-metanet-map" else 1
+
+        def call():
+            final = np.asarray(fn(x0s, demands))  # (15, batch) each episode's last state
+            result.update(TTS=float(final[-1].mean()))
+
+    return {**out, "batch": batch, "times_s": _time_calls(call, reps), "measures": result}
+
+
+def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_updates: int = 1) -> dict:
     """Measure one item in this process; returns timings, measures and sizes."""
     out = {"item": item, "batch": batch, "scale": scale, "horizon_s": horizon_s}
-    if item in ("trafficjax", "scaling"):
+    if item in ("trafficjax", "scaling", "metanet"):
         from trafficjax.rollout import use_cpu_cores
 
         out["devices"] = use_cpu_cores()
         import numpy as np
 
-        from trafficjax.control.basic import no_control
-        from trafficjax.ctm import CTM
-        from trafficjax.rollout import batched_rollout, compiler_options, n_steps, seed_keys
+        import trafficjax as tj
         from trafficjax.scenario import parse_scenario
 
-        scenario = parse_scenario(corridor.scenario_dict(scale))
-        net = scenario.network
-        run = batched_rollout(CTM, no_control(), horizon_s)
-        timing = common.time_jitted(
-            run, net, scenario.demand(), seed_keys(0, batch), reps=reps, compiler_options=compiler_options()
-        )
-        measures = timing.pop("output").measures
-        out.update(timing, cells=net.topo.n_cells, steps=n_steps(net, horizon_s))
-        out["measures"] = {k: float(np.mean(measures[k])) for k in ("VEHARR", "TTS")}
+        if item == "metanet":
+            scenario = tj.load_scenario("hegyi2005")
+            timing = _trafficjax_rollout(
+                tj.METANET, scenario, tj.METANET.build_network(scenario), batch, horizon_s, reps
+            )
+        else:
+            scenario = parse_scenario(corridor.scenario_dict(scale))
+            timing = _trafficjax_rollout(tj.CTM, scenario, scenario.network, batch, horizon_s, reps)
+        measures = timing.pop("measures")
+        out.update(timing)
+        out["measures"] = {
+            k: float(np.mean(measures[k])) for k in (("TTS",) if item == "metanet" else ("VEHARR", "TTS"))
+        }
+    elif item in SYM_METANET:
+        out.update(_sym_metanet(item, batch, horizon_s, reps))
+    elif item == "dqn":
+        import jax
+
+        from benchmarks import bench_dqn
+
+        result = bench_dqn.measure(batch, dqn_updates, reps)
+        out.update({k: result[k] for k in ("compile_s", "updates_per_step")}, devices=jax.local_device_count())
+        # Per episode of all environments, so medians over rounds rescale both rates exactly.
+        out.update(times_s=[result["episode_s"]], measures={})
+        out["control_steps_per_episode"] = result["control_steps_per_s"] * result["episode_s"]
+        out["gradient_steps_per_episode"] = result["gradient_steps_per_s"] * result["episode_s"]
     elif item in ("uxsim", "uxsim-cpp"):
         result = {}
 
@@ -102,27 +178,34 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int) -> di
     return out
 
 
-def plan_items(batches, numpy_batches, scales, scaling_batch, horizon_s) -> list[tuple]:
+def plan_items(
+    batches, numpy_batches, scales, scaling_batch, horizon_s, metanet_batches, map_batches, metanet_horizon_s, dqn_envs
+) -> list[tuple]:
     """(item, batch, scale, horizon) for every measurement; peers missing here are skipped."""
     plan = [("trafficjax", b, 1, horizon_s) for b in batches]
-    plan += [(p, 1, 1, horizon_s) for p in ("uxsim", "uxsim-cpp") if available(PEERS[p])]
+    plan += [(p, 1, 1, horizon_s) for p in ("uxsim", "uxsim-cpp") if available("uxsim")]
     plan += [("numpy", b, 1, horizon_s) for b in numpy_batches]
     plan += [("bare", b, 1, horizon_s) for b in batches]
     plan += [("scaling", scaling_batch, s, horizon_s) for s in scales if s != 1]
     plan += [("scaling", scaling_batch, 1, 4 * horizon_s)]
+    plan += [("metanet", b, 1, metanet_horizon_s) for b in metanet_batches]
+    if available("sym-metanet"):
+        plan += [(p, 1, 1, metanet_horizon_s) for p in ("sym-metanet-loop", "sym-metanet-mapaccum")]
+        plan += [("sym-metanet-map", b, 1, metanet_horizon_s) for b in map_batches]
+    plan += [("dqn", n, 1, 0.0) for n in dqn_envs]
     return plan
 
 
-def run_all(plan, rounds: int, reps: int) -> list[dict]:
+def run_all(plan, rounds: int, reps: int, dqn_updates: int = 1) -> list[dict]:
     runs: dict[tuple, list[dict]] = {key: [] for key in plan}
     script = Path(__file__).resolve()
     for r in range(rounds):
         for key in plan if r % 2 == 0 else plan[::-1]:
             item, batch, scale, horizon_s = key
             args = ["--worker", item, "--batch", str(batch), "--scale", str(scale), "--horizon", str(horizon_s)]
-            result = common.run_worker(script, [*args, "--reps", str(reps)])
+            result = common.run_worker(script, [*args, "--reps", str(reps), "--dqn-updates", str(dqn_updates)])
             runs[key].append(result)
-            label = f"{item:10s} B={batch:<5d} ×{scale:<2d} {horizon_s:6.0f} s"
+            label = f"{item:20s} B={batch:<5d} ×{scale:<2d} {horizon_s:6.0f} s"
             print(f"  round {r + 1}: {label}  {result['median_s']:.4g} s per call", flush=True)
     rows = []
     for results in runs.values():
@@ -132,82 +215,153 @@ def run_all(plan, rounds: int, reps: int) -> list[dict]:
         row["episodes_per_s"] = row["batch"] / row["median_s"]
         if "cells" in row:
             row["cell_updates_per_s"] = row["batch"] * row["cells"] * row["steps"] / row["median_s"]
+        if row["item"] == "dqn":
+            row["control_steps_per_s"] = row["control_steps_per_episode"] / row["median_s"]
+            row["gradient_steps_per_s"] = row["gradient_steps_per_episode"] / row["median_s"]
         row["compile_s"] = statistics.median(x["compile_s"] for x in results) if "compile_s" in results[0] else None
         row["peak_rss_mb"] = max(x["peak_rss_mb"] for x in results)
         rows.append(row)
     return rows
 
 
+def _pair(fast: dict, slow: dict, name: str) -> dict:
+    """trafficjax row ``fast`` against peer row ``slow`` in episodes/s, with the issue's target where one applies."""
+    out = {"pair": name, "ratio": fast["episodes_per_s"] / slow["episodes_per_s"]}
+    if slow["item"] in TARGETS and fast["batch"] >= 1024:
+        out.update(target=TARGETS[slow["item"]], met=out["ratio"] >= TARGETS[slow["item"]])
+    return out
+
+
 def ratios(rows: list[dict]) -> list[dict]:
-    """trafficjax / peer, pair by pair: per episode against UXsim, at the same batch otherwise."""
+    """trafficjax / peer, pair by pair: per episode against one-episode peers (UXsim, sym-metanet's
+    loop and ``mapaccum``), at the same batch otherwise."""
     tj = {r["batch"]: r for r in rows if r["item"] == "trafficjax"}
+    metanet = {r["batch"]: r for r in rows if r["item"] == "metanet"}
     out = []
     for peer in rows:
         if peer["item"] in ("uxsim", "uxsim-cpp"):
-            for b, t in sorted(tj.items()):
-                out.append(
-                    {
-                        "pair": f"trafficjax B={b} / {peer['item']}",
-                        "ratio": t["episodes_per_s"] / peer["episodes_per_s"],
-                    }
-                )
+            out += [_pair(t, peer, f"trafficjax B={b} / {peer['item']}") for b, t in sorted(tj.items())]
         elif peer["item"] in ("numpy", "bare") and peer["batch"] in tj:
             t = tj[peer["batch"]]
             key = "cell_updates_per_s"
             out.append({"pair": f"trafficjax / {peer['item']} B={peer['batch']}", "ratio": t[key] / peer[key]})
+        elif peer["item"] in ("sym-metanet-loop", "sym-metanet-mapaccum"):
+            out += [_pair(t, peer, f"trafficjax METANET B={b} / {peer['item']}") for b, t in sorted(metanet.items())]
+        elif peer["item"] == "sym-metanet-map" and peer["batch"] in metanet:
+            b = peer["batch"]
+            out.append(_pair(metanet[b], peer, f"trafficjax METANET B={b} / sym-metanet-map B={b}"))
     return out
+
+
+def _cell(r: dict, key: str, spec: str) -> str:
+    return format(r[key], spec) if r.get(key) is not None else "–"
+
+
+def _measure(r: dict, name: str, spec: str) -> str:
+    return format(r["measures"][name], spec) if name in r.get("measures", {}) else "–"
+
+
+def _corridor_table(rows: list[dict]) -> str:
+    headers = ["engine", "batch", "cells", "horizon (s)", "episodes/s", "cell-updates/s", "compile (s)"]
+    headers += ["peak RSS (MiB)", "VEHARR", "TTS (veh·h)"]
+    return common.markdown_table(
+        headers,
+        [
+            [
+                r["item"] + ("" if r.get("scale", 1) == 1 else f" ×{r['scale']}"),
+                r["batch"],
+                r.get("cells", "–"),
+                f"{r['horizon_s']:g}",
+                _cell(r, "episodes_per_s", ",.1f"),
+                _cell(r, "cell_updates_per_s", ".3g"),
+                _cell(r, "compile_s", ".1f"),
+                _cell(r, "peak_rss_mb", ",.0f"),
+                _measure(r, "VEHARR", ".1f"),
+                _measure(r, "TTS", ".2f"),
+            ]
+            for r in rows
+        ],
+    )
+
+
+def _metanet_table(rows: list[dict]) -> str:
+    headers = ["engine", "batch", "segments", "steps", "episodes/s", "compile or build (s)", "peak RSS (MiB)"]
+    return common.markdown_table(
+        [*headers, "TTS (veh·h)"],
+        [
+            [
+                "trafficjax" if r["item"] == "metanet" else r["item"],
+                r["batch"],
+                r["cells"],
+                r["steps"],
+                _cell(r, "episodes_per_s", ",.1f"),
+                _cell(r, "compile_s", ".1f"),
+                _cell(r, "peak_rss_mb", ",.0f"),
+                _measure(r, "TTS", ".3f"),
+            ]
+            for r in rows
+        ],
+    )
+
+
+def _dqn_table(rows: list[dict]) -> str:
+    headers = ["envs", "updates/step", "devices", "compile (s)", "episode (s)", "control steps/s"]
+    return common.markdown_table(
+        [*headers, "gradient steps/s", "peak RSS (MiB)"],
+        [
+            [
+                r["batch"],
+                r["updates_per_step"],
+                r["devices"],
+                _cell(r, "compile_s", ".1f"),
+                _cell(r, "median_s", ".3f"),
+                _cell(r, "control_steps_per_s", ",.0f"),
+                _cell(r, "gradient_steps_per_s", ",.1f"),
+                _cell(r, "peak_rss_mb", ",.0f"),
+            ]
+            for r in rows
+        ],
+    )
+
+
+def _target(x: dict) -> str:
+    return f"≥ {x['target']:g}×: {'met' if x['met'] else 'missed'}" if "target" in x else ""
 
 
 def markdown(payload: dict) -> str:
     m = payload["machine"]
+    peers = " · ".join(f"{name} {version}" for name, version in m["peers"].items())
     lines = [
-        f"Corridor peers · {m['cpu']}, {m['cores']} cores · {m['platform']} · Python {m['python']} · "
-        f"JAX {m['jax']} · NumPy {m['numpy']} · load average at start {m['load_average'][0]:.1f}",
-        "",
+        f"trafficjax against peers · {m['cpu']}, {m['cores']} cores · {m['platform']} · Python {m['python']} · "
+        f"JAX {m['jax']} · NumPy {m['numpy']}{' · ' + peers if peers else ''} · load average "
+        f"{m['load_average'][0]:.1f} at the start, {payload['load_average_end'][0]:.1f} at the end",
     ]
     rows = payload["rows"]
-
-    def cell(r, key, spec):
-        return format(r[key], spec) if r.get(key) is not None else "–"
-
-    lines.append(
-        common.markdown_table(
-            [
-                "engine",
-                "batch",
-                "cells",
-                "horizon (s)",
-                "episodes/s",
-                "cell-updates/s",
-                "compile (s)",
-                "peak RSS (MiB)",
-                "VEHARR",
-                "TTS (veh·h)",
-            ],  # fmt: skip
-            [
-                [
-                    r["item"] + ("" if r.get("scale", 1) == 1 else f" ×{r['scale']}"),
-                    r["batch"],
-                    r.get("cells", "–"),
-                    f"{r['horizon_s']:g}",
-                    cell(r, "episodes_per_s", ",.1f"),
-                    cell(r, "cell_updates_per_s", ".3g"),
-                    cell(r, "compile_s", ".1f"),
-                    cell(r, "peak_rss_mb", ",.0f"),
-                    f"{r['measures']['VEHARR']:.1f}" if r.get("measures") else "–",
-                    f"{r['measures']['TTS']:.2f}" if r.get("measures") else "–",
-                ]  # fmt: skip
-                for r in rows
-            ],
-        )
-    )
-    lines += [
-        "",
-        common.markdown_table(["pair", "ratio"], [[x["pair"], f"{x['ratio']:,.3g}×"] for x in payload["ratios"]]),
+    sections = [
+        ("Corridor (CTM)", CORRIDOR_ITEMS, _corridor_table),
+        ("METANET on hegyi2005 (no control)", METANET_ITEMS, _metanet_table),
+        ("DQN training (bench_dqn.measure)", ("dqn",), _dqn_table),
     ]
+    for title, items, table in sections:
+        selected = [r for r in rows if r["item"] in items]
+        if selected:
+            lines += ["", f"### {title}", "", table(selected)]
+    if payload["ratios"]:
+        pairs = [[x["pair"], f"{x['ratio']:,.3g}×", _target(x)] for x in payload["ratios"]]
+        lines += ["", "### Ratios", "", common.markdown_table(["pair", "ratio", "target"], pairs)]
     if payload["skipped"]:
         lines += ["", "Skipped (not installed): " + ", ".join(payload["skipped"])]
     return "\n".join(lines)
+
+
+def _peer_versions() -> dict[str, str]:
+    from importlib import metadata
+
+    versions = {}
+    for dist in ("uxsim", "sym-metanet", "casadi"):
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            versions[dist] = metadata.version(dist)
+    return versions
 
 
 def main(argv=None) -> int:
@@ -217,6 +371,11 @@ def main(argv=None) -> int:
     parser.add_argument("--scales", type=int, nargs="+", default=[1, 4, 16])
     parser.add_argument("--scaling-batch", type=int, default=1024)
     parser.add_argument("--horizon", type=float, default=corridor.HORIZON_S)
+    parser.add_argument("--metanet-batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--map-batches", type=int, nargs="+", default=[1024], help="sym-metanet-map batch sizes")
+    parser.add_argument("--metanet-horizon", type=float, default=9000.0, help="hegyi2005 horizon (s)")
+    parser.add_argument("--dqn-envs", type=int, nargs="+", default=[64, 1024, 4096])
+    parser.add_argument("--dqn-updates", type=int, default=1, help="gradient steps per decision")
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--reps", type=int, default=3)
     parser.add_argument("--out", type=Path, default=common.RESULTS_DIR / "peers.json")
@@ -227,16 +386,27 @@ def main(argv=None) -> int:
     parser.add_argument("--scale", type=int, default=1, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        common.emit(worker(args.worker, args.batch, args.scale, args.horizon, args.reps))
+        common.emit(worker(args.worker, args.batch, args.scale, args.horizon, args.reps, args.dqn_updates))
         return 0
     if args.quick:
         args.batches, args.numpy_batches, args.scales, args.scaling_batch = [4], [4], [1, 2], 4
+        args.metanet_batches, args.map_batches, args.metanet_horizon, args.dqn_envs = [4], [4], 600.0, [4]
         args.horizon, args.rounds, args.reps = 300.0, 1, 1
-    skipped = [p for p, module in PEERS.items() if not available(module)]
-    plan = plan_items(args.batches, args.numpy_batches, args.scales, args.scaling_batch, args.horizon)
+    skipped = [p for p in PEERS if not available(p)]
+    plan = plan_items(
+        args.batches,
+        args.numpy_batches,
+        args.scales,
+        args.scaling_batch,
+        args.horizon,
+        args.metanet_batches,
+        args.map_batches,
+        args.metanet_horizon,
+        args.dqn_envs,
+    )
     plan = [key for key in plan if args.items is None or key[0] in args.items]
-    machine = common.machine_info()
-    rows = run_all(plan, args.rounds, args.reps)
+    machine = {**common.machine_info(), "peers": _peer_versions()}
+    rows = run_all(plan, args.rounds, args.reps, args.dqn_updates)
     payload = {
         "benchmark": "peers",
         "command": "python benchmarks/run.py " + " ".join(sys.argv[1:] if argv is None else argv),
@@ -244,7 +414,6 @@ def main(argv=None) -> int:
         "load_average_end": common.load_average(),
         "rows": rows,
         "skipped": skipped,
-        "extension_points": ["METANET vs sym-metanet (hegyi2005)", "DQN training throughput (bench_dqn.py)"],
     }
     payload["ratios"] = ratios(rows)
     common.write_json(args.out, payload)

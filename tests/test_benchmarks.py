@@ -42,14 +42,52 @@ def test_bench_ctm_quick(tmp_path):
 
 def test_peers_quick(tmp_path):
     out = tmp_path / "peers.json"
-    assert run.main(["--quick", "--items", "trafficjax", "uxsim-cpp", "numpy", "scaling", "--out", str(out)]) == 0
+    items = ["trafficjax", "uxsim-cpp", "numpy", "metanet", "sym-metanet-mapaccum", "dqn"]
+    assert run.main(["--quick", "--items", *items, "--out", str(out)]) == 0
     payload = json.loads(out.read_text())
-    items = {r["item"] for r in payload["rows"]}
-    assert {"trafficjax", "numpy", "scaling"} <= items
+    rows = {r["item"]: r for r in payload["rows"]}
+    assert {"trafficjax", "numpy", "metanet", "dqn"} <= set(rows)
     has_uxsim = importlib.util.find_spec("uxsim") is not None
-    assert ("uxsim-cpp" in items) == has_uxsim
+    assert ("uxsim-cpp" in rows) == has_uxsim
     assert ("uxsim" in payload["skipped"]) != has_uxsim
-    tj = next(r for r in payload["rows"] if r["item"] == "trafficjax")
-    numpy = next(r for r in payload["rows"] if r["item"] == "numpy")
-    assert numpy["measures"]["VEHARR"] == pytest.approx(tj["measures"]["VEHARR"], rel=1e-4)
-    assert out.with_suffix(".md").read_text().startswith("Corridor peers")
+    assert rows["numpy"]["measures"]["VEHARR"] == pytest.approx(rows["trafficjax"]["measures"]["VEHARR"], rel=1e-4)
+    has_sym_metanet = all(importlib.util.find_spec(m) is not None for m in ("sym_metanet", "casadi"))
+    assert ("sym-metanet-mapaccum" in rows) == has_sym_metanet
+    assert ("sym-metanet" in payload["skipped"]) != has_sym_metanet
+    if has_sym_metanet:  # the same traffic: float64 CasADi against float32 trafficjax
+        tts = rows["metanet"]["measures"]["TTS"]
+        assert rows["sym-metanet-mapaccum"]["measures"]["TTS"] == pytest.approx(tts, rel=1e-4)
+        assert any(x["pair"].endswith("/ sym-metanet-mapaccum") for x in payload["ratios"])
+    dqn = rows["dqn"]
+    assert dqn["batch"] == 4 and dqn["control_steps_per_s"] > 0 and dqn["gradient_steps_per_s"] > 0
+    # The rates are per episode of all environments: control steps = decisions × envs.
+    decisions = dqn["control_steps_per_episode"] / dqn["batch"]
+    assert decisions == pytest.approx(round(decisions)) and decisions >= 1
+    text = out.with_suffix(".md").read_text()
+    assert text.startswith("trafficjax against peers")
+    assert "### METANET on hegyi2005" in text and "### DQN training" in text
+
+
+def test_metanet_peer_matches_trafficjax():
+    """sym-metanet's hegyi2005 (step loop, mapaccum, mapped over episodes) gives trafficjax's TTS."""
+    pytest.importorskip("sym_metanet")
+    pytest.importorskip("casadi")
+    import trafficjax as tj
+    from benchmarks import metanet_peer
+
+    step, x0, segments, step_s = metanet_peer.step_function()
+    assert segments == 6 and step_s == 10.0
+    steps = 60
+    demand = metanet_peer.demands(steps)
+    assert demand[:, 0] == pytest.approx([3500.0, 500.0])
+    assert demand[1, 54] == pytest.approx(1500.0)  # the ramp's peak from 540 s
+    loop = metanet_peer.loop_episode(step, x0, demand)
+    single = np.asarray(metanet_peer.mapaccum_function(step, steps)(x0, demand))[-1, 0]
+    mapped = metanet_peer.mapaccum_function(step, steps, batch=2)(np.tile(x0[:, None], (1, 2)), np.tile(demand, (1, 2)))
+    assert single == pytest.approx(loop, rel=1e-12)
+    np.testing.assert_allclose(np.asarray(mapped)[-1], loop, rtol=1e-12)
+    # TTS counts the initial state: T·(Σ ρ·L·λ + Σ w) at k = 0 is 10/3600 h × 2 × (22+22+22.5+24+30+32) veh.
+    first = metanet_peer.loop_episode(step, x0, demand[:, :1])
+    assert first == pytest.approx(10.0 / 3600.0 * 2.0 * 152.5)
+    measures = tj.simulate(tj.load_scenario("hegyi2005"), model="metanet", seeds=1, horizon_s=steps * step_s).measures
+    assert loop == pytest.approx(float(measures["TTS"][0]), rel=1e-5)
