@@ -53,15 +53,18 @@ def available(peer: str) -> bool:
     return all(importlib.util.find_spec(module) is not None for module in PEERS[peer])
 
 
-def _time_calls(fn, reps: int, min_total_s: float = 0.5) -> list[float]:
-    """Wall seconds of ``fn()`` calls after one untimed warm-up call (imports, engine set-up)."""
+def _time_calls(fn, reps: int, min_total_s: float = 0.5) -> dict[str, list[float]]:
+    """Wall and CPU seconds (all threads) of ``fn()`` calls after one untimed warm-up call
+    (imports, engine set-up), as ``common.time_jitted`` times jitted functions."""
     fn()
     times: list[float] = []
+    cpu: list[float] = []
     while len(times) < reps or sum(times) < min_total_s:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
-    return times
+        cpu.append(time.process_time() - c0)
+    return {"times_s": times, "cpu_s": cpu}
 
 
 def _trafficjax_rollout(model, scenario, net, batch: int, horizon_s: float, reps: int) -> dict:
@@ -111,7 +114,7 @@ def _sym_metanet(item: str, batch: int, horizon_s: float, reps: int) -> dict:
             final = np.asarray(fn(x0s, demands))  # (15, batch) each episode's last state
             result.update(TTS=float(final[-1].mean()))
 
-    return {**out, "batch": batch, "times_s": _time_calls(call, reps), "measures": result}
+    return {**out, **_time_calls(call, reps), "batch": batch, "measures": result}
 
 
 def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_updates: int = 1) -> dict:
@@ -158,11 +161,11 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
         def call():
             result.update(corridor.uxsim_run(scale, cpp=item == "uxsim-cpp", horizon_s=horizon_s))
 
-        out.update(times_s=_time_calls(call, reps), measures=dict(result), batch=1)
+        out.update(_time_calls(call, reps), measures=dict(result), batch=1)
     elif item == "numpy":
         sim = corridor.NumpyCTM(scale)
         result = {}
-        out.update(times_s=_time_calls(lambda: result.update(sim.run(batch, horizon_s)), reps), measures=dict(result))
+        out.update(_time_calls(lambda: result.update(sim.run(batch, horizon_s)), reps), measures=dict(result))
         out.update(cells=sim.n + len(sim.ramp_vph) * sim.ramp_cells, steps=round(horizon_s / corridor.DT_S))
     elif item == "bare":
         cells = corridor.NumpyCTM(scale)
@@ -213,6 +216,9 @@ def run_all(plan, rounds: int, reps: int, dqn_updates: int = 1) -> list[dict]:
         row = {k: v for k, v in results[0].items() if k not in ("times_s", "cpu_s", "load_average")}
         row.update(times_s=times, median_s=statistics.median(times), load_average=[x["load_average"] for x in results])
         row["episodes_per_s"] = row["batch"] / row["median_s"]
+        if "cpu_s" in results[0]:  # CPU seconds of all threads: on a loaded machine wall time includes waiting
+            row["median_cpu_s"] = statistics.median(t for res in results for t in res["cpu_s"])
+            row["episodes_per_cpu_s"] = row["batch"] / row["median_cpu_s"]
         if "cells" in row:
             row["cell_updates_per_s"] = row["batch"] * row["cells"] * row["steps"] / row["median_s"]
         if row["item"] == "dqn":
@@ -285,9 +291,9 @@ def _corridor_table(rows: list[dict]) -> str:
 
 
 def _metanet_table(rows: list[dict]) -> str:
-    headers = ["engine", "batch", "segments", "steps", "episodes/s", "compile or build (s)", "peak RSS (MiB)"]
+    headers = ["engine", "batch", "segments", "steps", "episodes/s", "episodes per CPU-s", "compile or build (s)"]
     return common.markdown_table(
-        [*headers, "TTS (veh·h)"],
+        [*headers, "peak RSS (MiB)", "TTS (veh·h)"],
         [
             [
                 "trafficjax" if r["item"] == "metanet" else r["item"],
@@ -295,6 +301,7 @@ def _metanet_table(rows: list[dict]) -> str:
                 r["cells"],
                 r["steps"],
                 _cell(r, "episodes_per_s", ",.1f"),
+                _cell(r, "episodes_per_cpu_s", ",.1f"),
                 _cell(r, "compile_s", ".1f"),
                 _cell(r, "peak_rss_mb", ",.0f"),
                 _measure(r, "TTS", ".3f"),
