@@ -23,6 +23,9 @@ from common import RESULTS_DIR, emit, load_average, machine_info, markdown_table
 
 
 def measure(envs: int, updates: int, reps: int) -> dict:
+    from trafficjax.rollout import use_cpu_cores
+
+    devices = use_cpu_cores()  # the environments split over the cores, as `trafficjax train` runs
     import jax
 
     from trafficjax.dqn import regime_config
@@ -34,6 +37,7 @@ def measure(envs: int, updates: int, reps: int) -> dict:
     decisions = trainer.steps_per_episode
     return {
         "envs": envs,
+        "devices": devices,
         "updates_per_step": updates,
         "compile_s": timing["compile_s"],
         "episode_s": timing["median_s"],

@@ -54,6 +54,24 @@ def test_reward_formula(env, step):
     np.testing.assert_allclose(with_flow.reward(net, state.obs), expected, rtol=1e-5)
 
 
+def test_exit_and_shared_reward_terms(env, step):
+    """β_x·exit flow / exit capacity joins every segment's reward; sharing λ mixes in the mean
+    and keeps the sum over segments."""
+    _, state = env.reset(jax.random.key(0))
+    for _ in range(3):
+        _, state, _, _, _ = step(jax.random.key(1), state, jnp.full(env.n_segments, 2, jnp.int32))
+    net = env.default_params().net
+    own = np.asarray(env.reward(net, state.obs))
+    cells = net.topo.destination_cell
+    exit_share = float(state.obs.outflow_vph[cells].sum() / (net.capacity_vphpl[cells] * net.lanes[cells]).sum())
+    assert 0.1 < exit_share <= 1.0  # traffic has reached the exit by the third minute
+    with_exit = SuperSegmentEnv(EnvConfig(scenario="merge_2to1", exit_weight=2.0, **SHORT))
+    np.testing.assert_allclose(with_exit.reward(net, state.obs), own + 2.0 * exit_share, rtol=1e-5)
+    shared = SuperSegmentEnv(EnvConfig(scenario="merge_2to1", reward_sharing=0.25, **SHORT))
+    np.testing.assert_allclose(shared.reward(net, state.obs), 0.75 * own + 0.25 * own.mean(), rtol=1e-5)
+    np.testing.assert_allclose(shared.reward(net, state.obs).sum(), own.sum(), rtol=1e-5)
+
+
 def test_speed_action_sets_limits(env):
     control = env.control(env.default_params().net, jnp.array([0, 1, 2]))
     np.testing.assert_array_equal(control.speed_limit_kmh, [30.0, 45.0, 60.0])
@@ -64,6 +82,8 @@ def test_bad_config_is_named():
         EnvConfig(speeds_kmh=())
     with pytest.raises(ConfigError, match="compliance"):
         EnvConfig(compliance=1.5)
+    with pytest.raises(ConfigError, match="reward_sharing"):
+        EnvConfig(reward_sharing=2.0)
     with pytest.raises(ConfigError, match="unknown environment option"):
         gym.make("trafficjax/Merge2to1-v0", horizon=3)
 

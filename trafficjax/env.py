@@ -48,6 +48,8 @@ class EnvConfig:
     density_penalty: float = 1.0  # α_d
     speed_weight: float = 0.2  # β_v on v / v_free
     flow_weight: float = 0.0  # β_q on outflow / capacity (our extension; 0 = the study's reward)
+    exit_weight: float = 0.0  # β_x on network exit flow / exit capacity, in every segment's reward (ours)
+    reward_sharing: float = 0.0  # λ: r_i ← (1 − λ)·r_i + λ·mean_j r_j (our extension; 0 = the study's)
     include_lanes: bool = False
     auto_reset: bool = True
 
@@ -58,6 +60,8 @@ class EnvConfig:
             raise ConfigError(f"compliance must be in [0, 1], got {self.compliance}")
         if self.density_threshold is not None and not 0 < self.density_threshold <= 1:
             raise ConfigError(f"density_threshold is ρ*/ρ_J in (0, 1], got {self.density_threshold}")
+        if not 0.0 <= self.reward_sharing <= 1.0:
+            raise ConfigError(f"reward_sharing is a share in [0, 1], got {self.reward_sharing}")
 
 
 @struct.dataclass
@@ -141,15 +145,25 @@ class SuperSegmentEnv:
     def observation(self, net: Network, obs: Observation) -> jax.Array:
         return self.features(net, obs).reshape(-1)
 
+    def exit_share(self, net: Network, obs: Observation) -> jax.Array:
+        """Vehicles leaving the network over the interval (veh/h) over the exit cells' capacity."""
+        cells = net.topo.destination_cell
+        capacity = jnp.sum(net.capacity_vphpl[cells] * net.lanes[cells])
+        return jnp.sum(obs.outflow_vph[cells]) / capacity
+
     def reward(self, net: Network, obs: Observation) -> jax.Array:
         """Per-segment reward (G,): −α_d·[ρ/ρ_J > ρ*] + β_v·v/v_free (the study's reward)
-        + β_q·outflow/capacity (an optional throughput term, off by default)."""
+        + β_q·outflow/capacity (an optional throughput term, off by default), then a share λ of
+        the network mean mixed into each (``reward_sharing``; the sum over segments is unchanged)."""
         feats = self.features(net, obs)
         jam, _, crit, _, _ = self._segment_constants(net)
         threshold = crit / jam if self.config.density_threshold is None else self.config.density_threshold
         over = (feats[:, 0] > threshold).astype(jnp.float32)
         cfg = self.config
-        return -cfg.density_penalty * over + cfg.speed_weight * feats[:, 1] + cfg.flow_weight * feats[:, 4]
+        own = -cfg.density_penalty * over + cfg.speed_weight * feats[:, 1] + cfg.flow_weight * feats[:, 4]
+        if cfg.exit_weight:
+            own = own + cfg.exit_weight * self.exit_share(net, obs)
+        return (1.0 - cfg.reward_sharing) * own + cfg.reward_sharing * own.mean()
 
     # --- dynamics -------------------------------------------------------------------------
     def reset(self, key: jax.Array, params: EnvParams | None = None):
@@ -274,3 +288,30 @@ class SuperSegmentEnv:
             stepped = jax.tree.map(lambda r, s: jnp.where(ended, r, s), reset_state, stepped)
             next_obs = jnp.where(ended, reset_obs, next_obs)
         return next_obs, stepped, reward, done, info
+
+    def sharded_step_batch(self):
+        """``step_batch`` with the batch split over the local devices (``shard_map``; e.g. CPU
+        cores exposed by ``rollout.use_cpu_cores``), the same numbers; ``step_batch`` itself on
+        one device or when the batch does not divide evenly."""
+        n_dev = jax.local_device_count()
+        if n_dev == 1:
+            return self.step_batch
+        mesh = jax.make_mesh((n_dev,), ("batch",), axis_types=(jax.sharding.AxisType.Auto,))
+        spec = jax.sharding.PartitionSpec
+        batch_last = lambda x: spec(*(None,) * (x.ndim - 1), "batch") if x.ndim else spec()  # noqa: E731
+
+        def step(keys, state, actions, params=None):
+            params = params or self.default_params()
+            if keys.shape[0] % n_dev:
+                return self.step_batch(keys, state, actions, params)
+            state_spec = jax.tree.map(batch_last, state)
+            first = spec("batch")
+            return jax.shard_map(
+                self.step_batch,
+                mesh=mesh,
+                in_specs=(first, state_spec, first, spec()),
+                out_specs=(first, state_spec, first, first, first),
+                check_vma=False,
+            )(keys, state, actions, params)
+
+        return step

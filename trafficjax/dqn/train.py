@@ -127,7 +127,8 @@ class Trainer:
         eps = epsilon(cfg, state.env_steps // self.steps_per_episode)
         action = select_action(k_act, self.network.apply(state.params, state.obs), eps)
         keys = jax.random.split(k_env, cfg.num_envs)
-        obs, env_state, _, _, info = env.step_batch(keys, state.env_state, action, env.default_params())
+        step_batch = env.sharded_step_batch()  # the batch split over local devices, if several
+        obs, env_state, _, _, info = step_batch(keys, state.env_state, action, env.default_params())
         buffer = state.buffer.add(
             Transitions(
                 obs=state.obs,
