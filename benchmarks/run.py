@@ -1,7 +1,7 @@
 """trafficjax against peers on the same work, side by side in one run (benchmarks/README.md).
 
     pip install -e ".[bench]"                       # UXsim (with its C++ engine), sym-metanet, casadi
-    python benchmarks/run.py                        # ~12 min on 2 cores; results/peers.json + results/peers.md
+    python benchmarks/run.py                        # ~7 min on 2 cores; results/peers.json + results/peers.md
     python benchmarks/run.py --items metanet sym-metanet-mapaccum   # some items only
     python benchmarks/run.py --quick                # tiny sizes (tests/test_benchmarks.py)
 
@@ -352,10 +352,10 @@ def markdown(payload: dict) -> str:
     for title, items, table in sections:
         selected = [r for r in rows if r["item"] in items]
         if selected:
-            lines += ["", f"### {title}", "", table(selected)]
+            lines += ["", f"#### {title}", "", table(selected)]
     if payload["ratios"]:
         pairs = [[x["pair"], f"{x['ratio']:,.3g}×", _target(x)] for x in payload["ratios"]]
-        lines += ["", "### Ratios", "", common.markdown_table(["pair", "ratio", "target"], pairs)]
+        lines += ["", "#### Ratios", "", common.markdown_table(["pair", "ratio", "target"], pairs)]
     if payload["skipped"]:
         lines += ["", "Skipped (not installed): " + ", ".join(payload["skipped"])]
     return "\n".join(lines)

@@ -65,7 +65,7 @@ def test_peers_quick(tmp_path):
     assert decisions == pytest.approx(round(decisions)) and decisions >= 1
     text = out.with_suffix(".md").read_text()
     assert text.startswith("trafficjax against peers")
-    assert "### METANET on hegyi2005" in text and "### DQN training" in text
+    assert "#### METANET on hegyi2005" in text and "#### DQN training" in text
 
 
 def test_metanet_peer_matches_trafficjax():
