@@ -79,7 +79,9 @@ def step_function() -> Peer:
     mainline = sm.MainstreamOrigin[cs.SX](name=ORIGIN_NAMES["mainline"])
     onramp = sm.MeteredOnRamp[cs.SX](ramp_link.lanes * ramp_link.capacity_vphpl, name=ORIGIN_NAMES["onramp"])
     nodes = [sm.Node(name=f"N{i}") for i in range(len(LINKS) + 1)]
-    path = [x for pair in zip(nodes, [built[lid] for lid in LINKS], strict=False) for x in pair] + [nodes[-1]]
+    path = [nodes[0]]
+    for lid, node in zip(LINKS, nodes[1:], strict=True):
+        path += [built[lid], node]
     net = sm.Network(name=SCENARIO).add_path(origin=mainline, path=path, destination=sm.Destination[cs.SX](name="D"))
     net.add_origin(onramp, nodes[LINKS.index("l2")])
     net.is_valid(raises=True)

@@ -84,9 +84,7 @@ def _sym_metanet(item: str, batch: int, horizon_s: float, reps: int) -> dict:
     """sym-metanet's CasADi function of ``hegyi2005``: a step loop, ``mapaccum``, or its ``map``."""
     import os
 
-    import casadi
     import numpy as np
-    import sym_metanet
 
     import trafficjax  # noqa: F401 - reads the scenario; imported before the build is timed
     from benchmarks import metanet_peer
@@ -96,9 +94,7 @@ def _sym_metanet(item: str, batch: int, horizon_s: float, reps: int) -> dict:
     steps = round(horizon_s / step_s)
     demand = metanet_peer.demands(steps)
     threads = len(os.sched_getaffinity(0))
-    out = {"steps": steps, "cells": segments, "versions": {"sym_metanet": sym_metanet.__version__}}
-    out["versions"]["casadi"] = casadi.__version__
-    result = {}
+    out, result = {"steps": steps, "cells": segments}, {}
     if item == "sym-metanet-loop":
         out["compile_s"] = time.perf_counter() - t0
         call = lambda: result.update(TTS=metanet_peer.loop_episode(step, x0, demand))  # noqa: E731
