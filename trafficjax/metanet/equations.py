@@ -95,7 +95,8 @@ def mainstream_origin_flow(available_vph, lanes, first_speed_kmh, limit_kmh, fre
     v_lim = jnp.minimum(limit_kmh, first_speed_kmh)
     congested = v_lim < critical_speed
     ratio = jnp.clip(jnp.where(congested, v_lim, 0.5 * free_speed_kmh) / free_speed_kmh, 1e-9, 1.0 - 1e-6)
-    q_speed = lanes * v_lim * critical_vpkmpl * (-a * jnp.log(ratio)) ** (1.0 / a)
+    root = jnp.exp(jnp.log(-a * jnp.log(ratio)) / a)  # (−a·ln ratio)^{1/a} as exp(ln/a): vectorises on CPU
+    q_speed = lanes * v_lim * critical_vpkmpl * root
     q_cap = lanes * critical_vpkmpl * critical_speed
     return jnp.minimum(available_vph, jnp.where(congested, jnp.maximum(q_speed, 0.0), q_cap))
 
