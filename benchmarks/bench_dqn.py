@@ -1,11 +1,12 @@
 """DQN training throughput on ``mainz_a60`` (SRC regime): control steps/s and gradient steps/s.
 
-    python benchmarks/bench_dqn.py [--envs 64 512 4096] [--updates 1] [--reps 3]
+    python benchmarks/bench_dqn.py [--envs 64 1024 4096] [--updates 1 16] [--reps 3]
 
 One measured unit is a whole training episode of every parallel environment (``Trainer.
 run_episode``: 42 decisions of 60 s, each with 12 CTM steps of 5 s, ε-greedy acting, replay
-writes and ``--updates`` gradient steps of batch 256 per decision), compiled once and timed as
-the median of ``--reps`` calls. Each batch size runs in its own process. Control steps/s counts
+writes and ``--updates`` gradient steps of batch 256 per decision, each value in turn), compiled
+once and timed as the median of ``--reps`` calls. Each size runs in its own process, with the
+environments split over the cores as ``trafficjax train`` runs them. Control steps/s counts
 decisions of all environments (every model sub-step included). Results go to
 ``benchmarks/results/dqn.json``; a table is printed.
 """
@@ -52,22 +53,20 @@ def measure(envs: int, updates: int, reps: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", type=int, nargs="+", default=[64, 512, 4096])
-    parser.add_argument("--updates", type=int, default=1)
+    parser.add_argument("--envs", type=int, nargs="+", default=[64, 1024, 4096])
+    parser.add_argument("--updates", type=int, nargs="+", default=[1, 16])
     parser.add_argument("--reps", type=int, default=3)
     parser.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
-        emit(measure(args.worker, args.updates, args.reps))
+        emit(measure(args.worker, args.updates[0], args.reps))
         return
     start = time.perf_counter()
     rows = []
-    for envs in args.envs:
-        rows.append(
-            run_worker(
-                Path(__file__), ["--worker", str(envs), "--updates", str(args.updates), "--reps", str(args.reps)]
-            )
-        )
+    for updates in args.updates:
+        for envs in args.envs:
+            worker_args = ["--worker", str(envs), "--updates", str(updates), "--reps", str(args.reps)]
+            rows.append(run_worker(Path(__file__), worker_args))
     payload = {
         "machine": machine_info(),
         "load_average_end": load_average(),

@@ -7,7 +7,19 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from trafficjax.dqn import DQNConfig, ReplayBuffer, Transitions, checkpoint, epsilon, make_train, q_loss, regime_config
+from trafficjax.dqn import (
+    DQNConfig,
+    Exploration,
+    ReplayBuffer,
+    Transitions,
+    checkpoint,
+    epsilon,
+    explore_durations,
+    make_train,
+    q_loss,
+    regime_config,
+    select_action,
+)
 from trafficjax.dqn.policy import dqn_controller
 from trafficjax.env import EnvConfig
 from trafficjax.errors import ConfigError
@@ -37,6 +49,27 @@ def test_q_loss_matches_hand_computation():
 def test_epsilon_schedule():
     cfg = DQNConfig(eps_start=0.9, eps_end=0.1, eps_decay=0.05)
     np.testing.assert_allclose([float(epsilon(cfg, e)) for e in (0, 1, 10, 16, 100)], [0.9, 0.85, 0.4, 0.1, 0.1])
+
+
+def test_extended_exploration_holds_its_random_action():
+    """εz-greedy: with ε = 1 a hold starts at once and repeats its action for its whole length;
+    hold lengths follow P(n) ∝ n^−2 on {1, …, 4}; with one-step holds it is plain ε-greedy."""
+    q = jnp.tile(jnp.array([0.0, 0.0, 1.0]), (256, 1, 1))  # greedy action 2 everywhere; (B=256, G=1, A=3)
+    explore = Exploration.none((256, 1))
+    action, explore = select_action(jax.random.key(0), q, 1.0, explore, 4, 2.0)
+    first, left = np.asarray(action), np.asarray(explore.left)
+    assert set(np.unique(first).tolist()) == {0, 1, 2} and set(np.unique(left).tolist()) == {0, 1, 2, 3}
+    for _ in range(3):  # ε = 0 from here on: holds run out, then greedy
+        action, explore = select_action(jax.random.key(1), q, 0.0, explore, 4, 2.0)
+        still = left > 0
+        np.testing.assert_array_equal(np.asarray(action)[still], first[still])
+        np.testing.assert_array_equal(np.asarray(action)[~still], 2)
+        left = np.maximum(left - 1, 0)
+    n = np.asarray(explore_durations(jax.random.key(2), (40_000,), 4, 2.0))
+    expected = np.array([1, 1 / 4, 1 / 9, 1 / 16]) / sum([1, 1 / 4, 1 / 9, 1 / 16])
+    np.testing.assert_allclose(np.bincount(n, minlength=5)[1:] / n.size, expected, atol=0.01)
+    plain, explore = select_action(jax.random.key(3), q, 0.5, Exploration.none((256, 1)), 1, 2.0)
+    assert np.all(np.asarray(explore.left) == 0) and 0.2 < np.mean(np.asarray(plain) != 2) < 0.45
 
 
 def test_buffer_wraps_around():
@@ -159,6 +192,11 @@ def test_regimes_and_bad_config():
     assert tl.env.speeds_kmh == (20.0, 40.0, 60.0) and tl.env.horizon_s == 1200.0 and tl.env.demand == "low"
     with pytest.raises(ConfigError, match="unknown regime"):
         regime_config("nope")
+    assert src.env.exit_weight == 0.0 and regime_config("src", reward="throughput").env.exit_weight == 1.0
+    with pytest.raises(ConfigError, match="unknown reward 'speed'"):
+        regime_config("src", reward="speed")
+    with pytest.raises(ConfigError, match="explore_max_steps"):
+        DQNConfig(explore_max_steps=0)
     with pytest.raises(ConfigError, match="gamma"):
         DQNConfig(gamma=1.5)
     with pytest.raises(ConfigError, match="num_envs"):

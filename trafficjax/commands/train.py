@@ -10,8 +10,15 @@ def add_parser(sub):
     p.add_argument("scenario", help="built-in name or scenario file")
     p.add_argument("--regime", default="src", choices=["src", "src-tl"])
     p.add_argument("--model", default="ctm", help="traffic model (default: ctm)")
+    p.add_argument(
+        "--reward",
+        default="study",
+        choices=["study", "throughput"],
+        help="the study's per-segment reward, or with the network exit flow added (docs/rl.md)",
+    )
     p.add_argument("--envs", type=int, default=64, help="parallel environments (default: 64)")
     p.add_argument("--episodes", type=int, default=40, help="training episodes (default: 40)")
+    p.add_argument("--updates", type=int, default=1, help="gradient steps per parallel step (default: 1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="output directory (default: runs/<scenario>-<regime>)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -23,7 +30,13 @@ def run(args) -> int:
     from trafficjax.dqn.run import train_regime
 
     config = regime_config(
-        args.regime, scenario=args.scenario, model=args.model, num_envs=args.envs, episodes=args.episodes
+        args.regime,
+        scenario=args.scenario,
+        model=args.model,
+        reward=args.reward,
+        num_envs=args.envs,
+        episodes=args.episodes,
+        updates_per_step=args.updates,
     )
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-{args.regime}"
     result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume)

@@ -1,20 +1,33 @@
 """Deep Q-learning over super-segment states (Flax + Optax), trained as one jitted program."""
 
 from trafficjax.dqn.buffer import ReplayBuffer, Transitions
-from trafficjax.dqn.config import REGIMES, DQNConfig, regime_config
+from trafficjax.dqn.config import REGIMES, REWARDS, DQNConfig, regime_config
 from trafficjax.dqn.network import QNetwork
-from trafficjax.dqn.train import EpisodeLog, Trainer, TrainState, epsilon, make_train, q_loss, select_action
+from trafficjax.dqn.train import (
+    EpisodeLog,
+    Exploration,
+    Trainer,
+    TrainState,
+    epsilon,
+    explore_durations,
+    make_train,
+    q_loss,
+    select_action,
+)
 
 __all__ = [
     "REGIMES",
+    "REWARDS",
     "DQNConfig",
     "EpisodeLog",
+    "Exploration",
     "QNetwork",
     "ReplayBuffer",
     "TrainState",
     "Trainer",
     "Transitions",
     "epsilon",
+    "explore_durations",
     "make_train",
     "q_loss",
     "regime_config",

@@ -27,10 +27,21 @@ class DQNConfig:
     eps_start: float = 0.9
     eps_end: float = 0.1
     eps_decay: float = 0.05  # subtracted per episode
+    explore_max_steps: int = 1  # longest εz-greedy hold in decisions; 1 = plain ε-greedy (the study's)
+    explore_zeta: float = 2.0  # hold lengths n have P(n) ∝ n^−zeta (Dabney et al. 2021)
     max_grad_norm: float = 10.0
 
     def __post_init__(self):
-        positive = ("num_envs", "episodes", "hidden", "buffer_size", "batch_size", "updates_per_step", "target_every")
+        positive = (
+            "num_envs",
+            "episodes",
+            "hidden",
+            "buffer_size",
+            "batch_size",
+            "updates_per_step",
+            "target_every",
+            "explore_max_steps",
+        )
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int) and value > 0):
@@ -61,12 +72,29 @@ REGIMES = {
 }
 
 
-def regime_config(regime: str, scenario: str = "mainz_a60", model: str = "ctm", **overrides) -> DQNConfig:
-    """A ``DQNConfig`` for a named regime; ``overrides`` set DQN fields (e.g. num_envs)."""
+# Rewards (EnvConfig fields). ``study``: the study's −α_d·[ρ > ρ*] + β_v·v per super-segment.
+# ``throughput``: the same plus β_x = 1 times the network's exit flow over its exit capacity in
+# every segment's reward (our extension): on mainz_a60 the study's reward scores the
+# throughput-best constant policy (30 km/h on s07_bottleneck: +6.3 % vehicles arrived) below
+# 60 km/h everywhere, so an exact optimiser of it cannot find that policy (docs/rl.md).
+REWARDS = {"study": {}, "throughput": {"exit_weight": 1.0}}
+
+
+def regime_config(
+    regime: str, scenario: str = "mainz_a60", model: str = "ctm", reward: str = "study", **overrides
+) -> DQNConfig:
+    """A ``DQNConfig`` for a named regime and reward; ``overrides`` set DQN fields (e.g. num_envs)."""
     if regime not in REGIMES:
         raise ConfigError(f"unknown regime {regime!r}; choose from {sorted(REGIMES)}")
+    if reward not in REWARDS:
+        raise ConfigError(f"unknown reward {reward!r}; choose from {sorted(REWARDS)}")
     r = REGIMES[regime]
     env = EnvConfig(
-        scenario=scenario, model=model, demand=r["demand"], speeds_kmh=r["speeds_kmh"], horizon_s=r["horizon_s"]
+        scenario=scenario,
+        model=model,
+        demand=r["demand"],
+        speeds_kmh=r["speeds_kmh"],
+        horizon_s=r["horizon_s"],
+        **REWARDS[reward],
     )
     return DQNConfig(env=env, **overrides)

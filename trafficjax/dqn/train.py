@@ -32,6 +32,7 @@ class TrainState:
     buffer: ReplayBuffer
     env_state: Any  # the batch's environment state (model arrays batch-last, see env.step_batch)
     obs: jax.Array  # (B, D)
+    exploration: Exploration
     key: jax.Array
     env_steps: jax.Array  # () parallel steps taken
     grad_steps: jax.Array  # ()
@@ -63,12 +64,38 @@ def epsilon(config: DQNConfig, episode) -> jax.Array:
     return jnp.maximum(config.eps_end, config.eps_start - config.eps_decay * episode)
 
 
-def select_action(key, q_values, eps) -> jax.Array:
-    """ε-greedy per super-segment: q_values (..., G, A) → actions (..., G)."""
-    k_explore, k_random = jax.random.split(key)
-    greedy = jnp.argmax(q_values, axis=-1)
-    random = jax.random.randint(k_random, greedy.shape, 0, q_values.shape[-1])
-    return jnp.where(jax.random.uniform(k_explore, greedy.shape) < eps, random, greedy).astype(jnp.int32)
+@struct.dataclass
+class Exploration:
+    """Per environment and super-segment: the exploratory action held and the decisions left."""
+
+    action: jax.Array  # (B, G) int32
+    left: jax.Array  # (B, G) int32, 0 = acting greedily
+
+    @classmethod
+    def none(cls, shape) -> Exploration:
+        return cls(action=jnp.zeros(shape, jnp.int32), left=jnp.zeros(shape, jnp.int32))
+
+
+def explore_durations(key, shape, max_steps: int, zeta: float) -> jax.Array:
+    """Durations n ∈ {1, …, max_steps} with P(n) ∝ n^(−zeta): εz-greedy's heavy-tailed holds
+    (Dabney, Ostrovski & Barreto 2021, "Temporally-extended ε-greedy exploration", ICLR)."""
+    logits = -zeta * jnp.log(jnp.arange(1, max_steps + 1, dtype=jnp.float32))
+    return jax.random.categorical(key, logits, shape=shape).astype(jnp.int32) + 1
+
+
+def select_action(key, q_values, eps, explore: Exploration, max_steps: int, zeta: float):
+    """εz-greedy per super-segment: while a hold lasts, repeat its random action; otherwise start a
+    new hold with probability ε (a random action for n ~ ``explore_durations`` decisions) or act
+    greedily. With ``max_steps`` = 1 this is plain ε-greedy. Returns (actions, exploration)."""
+    k_start, k_action = jax.random.split(key)
+    k_steps = jax.random.fold_in(k_start, 1)
+    greedy = jnp.argmax(q_values, axis=-1).astype(jnp.int32)
+    start = (explore.left == 0) & (jax.random.uniform(k_start, greedy.shape) < eps)
+    random = jax.random.randint(k_action, greedy.shape, 0, q_values.shape[-1])
+    held = jnp.where(start, random, explore.action)
+    left = jnp.where(start, explore_durations(k_steps, greedy.shape, max_steps, zeta), explore.left)
+    actions = jnp.where(left > 0, held, greedy)
+    return actions, Exploration(action=held, left=jnp.maximum(left - 1, 0))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -95,6 +122,7 @@ class Trainer:
             buffer=ReplayBuffer.create(cfg.buffer_size, env.obs_size, env.n_segments),
             env_state=env_state,
             obs=obs,
+            exploration=Exploration.none((cfg.num_envs, env.n_segments)),
             key=key,
             env_steps=jnp.zeros((), jnp.int32),
             grad_steps=jnp.zeros((), jnp.int32),
@@ -125,7 +153,10 @@ class Trainer:
         cfg, env = self.config, self.env
         key, k_act, k_env, k_learn = jax.random.split(state.key, 4)
         eps = epsilon(cfg, state.env_steps // self.steps_per_episode)
-        action = select_action(k_act, self.network.apply(state.params, state.obs), eps)
+        q_values = self.network.apply(state.params, state.obs)
+        action, exploration = select_action(
+            k_act, q_values, eps, state.exploration, cfg.explore_max_steps, cfg.explore_zeta
+        )
         keys = jax.random.split(k_env, cfg.num_envs)
         step_batch = env.sharded_step_batch()  # the batch split over local devices, if several
         obs, env_state, _, _, info = step_batch(keys, state.env_state, action, env.default_params())
@@ -138,7 +169,14 @@ class Trainer:
                 terminated=info["terminated"],
             )
         )
-        state = state.replace(buffer=buffer, env_state=env_state, obs=obs, key=key, env_steps=state.env_steps + 1)
+        state = state.replace(
+            buffer=buffer,
+            env_state=env_state,
+            obs=obs,
+            exploration=exploration,
+            key=key,
+            env_steps=state.env_steps + 1,
+        )
         state, losses = jax.lax.scan(
             lambda s, k: self._update(s, k), state, jax.random.split(k_learn, cfg.updates_per_step)
         )
