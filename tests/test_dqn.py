@@ -44,6 +44,9 @@ def test_q_loss_matches_hand_computation():
     # sample 1: terminated, Q taken = (3, 1); targets = r = (0.5, 0)
     expected = ((3.7 - 2.0) ** 2 + (2.6 - 0.0) ** 2 + (0.5 - 3.0) ** 2 + (0.0 - 1.0) ** 2) / 2
     assert float(q_loss(apply, 1.0, 1.0, batch, gamma)) == pytest.approx(expected, rel=1e-6)
+    # value decomposition: the sums over heads, ((3.7 + 2.6) − (2 + 0))² and ((0.5 + 0) − (3 + 1))²
+    decomposed = ((6.3 - 2.0) ** 2 + (0.5 - 4.0) ** 2) / 2
+    assert float(q_loss(apply, 1.0, 1.0, batch, gamma, decomposed=True)) == pytest.approx(decomposed, rel=1e-6)
 
 
 def test_epsilon_schedule():

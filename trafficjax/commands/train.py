@@ -19,6 +19,11 @@ def add_parser(sub):
     p.add_argument("--envs", type=int, default=64, help="parallel environments (default: 64)")
     p.add_argument("--episodes", type=int, default=40, help="training episodes (default: 40)")
     p.add_argument("--updates", type=int, default=1, help="gradient steps per parallel step (default: 1)")
+    p.add_argument(
+        "--vdn",
+        action="store_true",
+        help="train the sum of the segment heads on the summed reward (value decomposition) instead of each head alone",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="output directory (default: runs/<scenario>-<regime>)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -37,6 +42,7 @@ def run(args) -> int:
         num_envs=args.envs,
         episodes=args.episodes,
         updates_per_step=args.updates,
+        value_decomposition=args.vdn,
     )
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-{args.regime}"
     result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume)

@@ -23,6 +23,7 @@ class DQNConfig:
     batch_size: int = 256
     learning_starts: int = 1_000  # transitions before the first gradient step
     updates_per_step: int = 1  # gradient steps per parallel environment step
+    value_decomposition: bool = False  # train Σ_i Q_i on Σ_i r_i (VDN) instead of each head on r_i
     target_every: int = 50  # gradient steps between target-network copies
     eps_start: float = 0.9
     eps_end: float = 0.1

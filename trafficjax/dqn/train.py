@@ -49,13 +49,18 @@ class EpisodeLog:
     delay_avg_s: jax.Array
 
 
-def q_loss(q_taken_fn, params, target_params, batch: Transitions, gamma: float) -> jax.Array:
-    """Mean over the batch of Σ_segments (r + γ·(1 − done)·max_a' Q̄(o', a') − Q(o, a))²."""
+def q_loss(q_taken_fn, params, target_params, batch: Transitions, gamma: float, decomposed: bool = False) -> jax.Array:
+    """Mean over the batch of Σ_segments (r + γ·(1 − done)·max_a' Q̄(o', a') − Q(o, a))² (the
+    study's independent heads), or with ``decomposed`` the squared error of the sums over
+    segments, Q(o, a) = Σ_i Q_i(o, a_i) against Σ_i r_i (value decomposition networks, Sunehag
+    et al. 2018)."""
     q = q_taken_fn(params, batch.obs)  # (N, G, A)
     q_taken = jnp.take_along_axis(q, batch.action[..., None], axis=-1)[..., 0]
     q_next = q_taken_fn(target_params, batch.next_obs).max(axis=-1)
     not_done = 1.0 - batch.terminated.astype(jnp.float32)[:, None]
     target = jax.lax.stop_gradient(batch.reward + gamma * not_done * q_next)
+    if decomposed:
+        return jnp.mean((target.sum(axis=-1) - q_taken.sum(axis=-1)) ** 2)
     return jnp.mean(jnp.sum((target - q_taken) ** 2, axis=-1))
 
 
@@ -132,7 +137,7 @@ class Trainer:
         cfg = self.config
         batch = state.buffer.sample(key, cfg.batch_size)
         loss, grads = jax.value_and_grad(q_loss, argnums=1)(
-            self.network.apply, state.params, state.target_params, batch, cfg.gamma
+            self.network.apply, state.params, state.target_params, batch, cfg.gamma, cfg.value_decomposition
         )
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
