@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 
+import jax
 import pytest
 
 FREE_KMH, CAPACITY_VPHPL, JAM_VPKMPL = 100.0, 1800.0, 150.0
@@ -55,3 +56,29 @@ def road() -> dict:
 def merge() -> dict:
     """A fresh copy of a 2→1 merge of three 200 m single-lane links, priorities 0.6 / 0.4."""
     return copy.deepcopy(MERGE)
+
+
+@pytest.fixture
+def greedy_beats_random():
+    """``check(env, greedy)``: mean return of ``greedy(obs)`` over 8 episodes minus that of
+    uniformly random actions on the same seeds."""
+
+    def episode_return(env, policy, key):
+        obs, state = env.reset(key)
+
+        def decide(carry, k):
+            obs, state, total = carry
+            obs, state, reward, _, _ = env.step(k, state, policy(obs, k))
+            return (obs, state, total + reward), None
+
+        (_, _, total), _ = jax.lax.scan(decide, (obs, state, 0.0), jax.random.split(key, env.n_intervals))
+        return total
+
+    def check(env, greedy):
+        keys = jax.random.split(jax.random.key(123), 8)
+        rand = lambda obs, k: jax.random.randint(k, (env.n_segments,), 0, env.n_actions)  # noqa: E731
+        trained = jax.jit(jax.vmap(lambda k: episode_return(env, lambda o, _: greedy(o), k)))(keys).mean()
+        random = jax.jit(jax.vmap(lambda k: episode_return(env, rand, k)))(keys).mean()
+        return float(trained) - float(random)
+
+    return check

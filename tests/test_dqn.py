@@ -123,29 +123,11 @@ def test_target_network_copies_every_n_gradient_steps():
             assert all(jax.tree.leaves(kept))
 
 
-def test_training_improves_return_over_random():
-    cfg = small_config()
-    trainer = make_train(cfg)
+def test_training_improves_return_over_random(greedy_beats_random):
+    trainer = make_train(small_config())
     state, logs = jax.jit(trainer.train)(jax.random.key(0))
-    env = trainer.env
-    keys = jax.random.split(jax.random.key(123), 8)
-
-    def episode_return(policy, key):
-        obs, s = env.reset(key)
-
-        def body(carry, k):
-            obs, s, total = carry
-            obs, s, r, _, _ = env.step(k, s, policy(obs, k))
-            return (obs, s, total + r), None
-
-        (_, _, total), _ = jax.lax.scan(body, (obs, s, 0.0), jax.random.split(key, env.n_intervals))
-        return total
-
-    greedy = lambda obs, k: trainer.greedy_actions(state.params, obs)  # noqa: E731
-    rand = lambda obs, k: jax.random.randint(k, (env.n_segments,), 0, env.n_actions)  # noqa: E731
-    trained = jax.jit(jax.vmap(lambda k: episode_return(greedy, k)))(keys).mean()
-    random = jax.jit(jax.vmap(lambda k: episode_return(rand, k)))(keys).mean()
-    assert float(trained) > float(random) + 0.5, (float(trained), float(random))
+    margin = greedy_beats_random(trainer.env, lambda obs: trainer.greedy_actions(state.params, obs))
+    assert margin > 0.5, margin
     assert np.isfinite(np.asarray(logs.loss)[-1])
 
 

@@ -24,6 +24,12 @@ def add_parser(sub):
         action="store_true",
         help="train the sum of the segment heads on the summed reward (value decomposition) instead of each head alone",
     )
+    p.add_argument(
+        "--algorithm",
+        default="dqn",
+        choices=["dqn", "pqn"],
+        help="the study's DQN, or PQN (λ-returns, no replay or target network, LayerNorm; docs/rl.md)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="output directory (default: runs/<scenario>-<regime>)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
@@ -43,6 +49,8 @@ def run(args) -> int:
         episodes=args.episodes,
         updates_per_step=args.updates,
         value_decomposition=args.vdn,
+        algorithm=args.algorithm,
+        layer_norm=args.algorithm == "pqn",
     )
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-{args.regime}"
     result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume)

@@ -31,6 +31,13 @@ class DQNConfig:
     explore_max_steps: int = 1  # longest εz-greedy hold in decisions; 1 = plain ε-greedy (the study's)
     explore_zeta: float = 2.0  # hold lengths n have P(n) ∝ n^−zeta (Dabney et al. 2021)
     max_grad_norm: float = 10.0
+    layer_norm: bool = False  # LayerNorm in the Q-network (use it with PQN)
+    # PQN (algorithm="pqn", Gallici et al. 2024): no replay or target network; each episode's
+    # transitions give Q(λ) targets and `epochs` × `minibatches` gradient steps.
+    algorithm: str = "dqn"  # "dqn" (the study's) or "pqn"
+    td_lambda: float = 0.65
+    epochs: int = 4
+    minibatches: int = 16
 
     def __post_init__(self):
         positive = (
@@ -51,6 +58,10 @@ class DQNConfig:
             raise ConfigError(f"DQN gamma must be in [0, 1), got {self.gamma}")
         if not 0 <= self.eps_end <= self.eps_start <= 1:
             raise ConfigError(f"DQN needs 0 ≤ eps_end ≤ eps_start ≤ 1, got {self.eps_end}, {self.eps_start}")
+        if self.algorithm not in ("dqn", "pqn"):
+            raise ConfigError(f"DQN algorithm must be 'dqn' or 'pqn', got {self.algorithm!r}")
+        if not 0 <= self.td_lambda <= 1:
+            raise ConfigError(f"DQN td_lambda must be in [0, 1], got {self.td_lambda}")
         if self.learning_rate <= 0 or self.eps_decay < 0:
             raise ConfigError("DQN learning_rate must be positive and eps_decay non-negative")
 

@@ -22,6 +22,7 @@ from trafficjax.dqn.buffer import ReplayBuffer, Transitions
 from trafficjax.dqn.config import DQNConfig
 from trafficjax.dqn.network import QNetwork
 from trafficjax.env import SuperSegmentEnv
+from trafficjax.errors import ConfigError
 
 
 @struct.dataclass
@@ -49,16 +50,35 @@ class EpisodeLog:
     delay_avg_s: jax.Array
 
 
+def episode_log(loss, eps, info) -> EpisodeLog:
+    """The log of an episode from its per-decision losses and ``info`` (stacked over decisions)."""
+    last = jax.tree.map(lambda x: x[-1], info)
+    return EpisodeLog(
+        episode_return=last["episode_return"].mean(),
+        loss=jnp.nanmean(loss),
+        epsilon=eps,
+        vehicles_arrived=last["measures"]["VEHARR"].mean(),
+        delay_avg_s=last["measures"]["DELAYAVG"].mean(),
+    )
+
+
 def q_loss(q_taken_fn, params, target_params, batch: Transitions, gamma: float, decomposed: bool = False) -> jax.Array:
     """Mean over the batch of Σ_segments (r + γ·(1 − done)·max_a' Q̄(o', a') − Q(o, a))² (the
     study's independent heads), or with ``decomposed`` the squared error of the sums over
     segments, Q(o, a) = Σ_i Q_i(o, a_i) against Σ_i r_i (value decomposition networks, Sunehag
     et al. 2018)."""
-    q = q_taken_fn(params, batch.obs)  # (N, G, A)
-    q_taken = jnp.take_along_axis(q, batch.action[..., None], axis=-1)[..., 0]
     q_next = q_taken_fn(target_params, batch.next_obs).max(axis=-1)
     not_done = 1.0 - batch.terminated.astype(jnp.float32)[:, None]
-    target = jax.lax.stop_gradient(batch.reward + gamma * not_done * q_next)
+    target = batch.reward + gamma * not_done * q_next
+    return regression_loss(q_taken_fn, params, batch.obs, batch.action, target, decomposed)
+
+
+def regression_loss(q_fn, params, obs, action, target, decomposed: bool = False) -> jax.Array:
+    """Mean over the batch of Σ_segments (target − Q(o, a))², or (Σ target − Σ Q(o, a))² when
+    ``decomposed``; ``target`` (N, G) is held fixed."""
+    q = q_fn(params, obs)  # (N, G, A)
+    q_taken = jnp.take_along_axis(q, action[..., None], axis=-1)[..., 0]
+    target = jax.lax.stop_gradient(target)
     if decomposed:
         return jnp.mean((target.sum(axis=-1) - q_taken.sum(axis=-1)) ** 2)
     return jnp.mean(jnp.sum((target - q_taken) ** 2, axis=-1))
@@ -154,9 +174,10 @@ class Trainer:
         )
         return state, jnp.where(ready, loss, jnp.nan)
 
-    def _env_step(self, state: TrainState, _):
+    def _act(self, state: TrainState, k_act, k_env):
+        """ε-greedy actions for every environment and one decision of all of them in lockstep:
+        (state with the new env state, obs, exploration and counters, action, ε, info)."""
         cfg, env = self.config, self.env
-        key, k_act, k_env, k_learn = jax.random.split(state.key, 4)
         eps = epsilon(cfg, state.env_steps // self.steps_per_episode)
         q_values = self.network.apply(state.params, state.obs)
         action, exploration = select_action(
@@ -165,6 +186,13 @@ class Trainer:
         keys = jax.random.split(k_env, cfg.num_envs)
         step_batch = env.sharded_step_batch()  # the batch split over local devices, if several
         obs, env_state, _, _, info = step_batch(keys, state.env_state, action, env.default_params())
+        stepped = state.replace(env_state=env_state, obs=obs, exploration=exploration, env_steps=state.env_steps + 1)
+        return stepped, action, eps, info
+
+    def _env_step(self, state: TrainState, _):
+        cfg = self.config
+        key, k_act, k_env, k_learn = jax.random.split(state.key, 4)
+        stepped, action, eps, info = self._act(state, k_act, k_env)
         buffer = state.buffer.add(
             Transitions(
                 obs=state.obs,
@@ -174,14 +202,7 @@ class Trainer:
                 terminated=info["terminated"],
             )
         )
-        state = state.replace(
-            buffer=buffer,
-            env_state=env_state,
-            obs=obs,
-            exploration=exploration,
-            key=key,
-            env_steps=state.env_steps + 1,
-        )
+        state = stepped.replace(buffer=buffer, key=key)
         state, losses = jax.lax.scan(
             lambda s, k: self._update(s, k), state, jax.random.split(k_learn, cfg.updates_per_step)
         )
@@ -190,15 +211,7 @@ class Trainer:
     def run_episode(self, state: TrainState) -> tuple[TrainState, EpisodeLog]:
         """One training episode of every parallel environment (they run in lockstep)."""
         state, (loss, eps, info) = jax.lax.scan(self._env_step, state, None, length=self.steps_per_episode)
-        last = jax.tree.map(lambda x: x[-1], info)
-        log = EpisodeLog(
-            episode_return=last["episode_return"].mean(),
-            loss=jnp.nanmean(loss),
-            epsilon=eps[-1],
-            vehicles_arrived=last["measures"]["VEHARR"].mean(),
-            delay_avg_s=last["measures"]["DELAYAVG"].mean(),
-        )
-        return state, log
+        return state, episode_log(loss, eps[-1], info)
 
     def train(self, key: jax.Array) -> tuple[TrainState, EpisodeLog]:
         """The whole run as a pure function of ``key`` (vmap it over keys for several seeds)."""
@@ -209,13 +222,24 @@ class Trainer:
 
 
 def make_train(config: DQNConfig) -> Trainer:
-    """Build the environment, Q-network and optimiser for ``config``.
+    """Build the environment, Q-network and optimiser for ``config`` (a ``PQNTrainer`` when
+    ``config.algorithm == "pqn"``).
 
     Example:
         >>> trainer = make_train(regime_config("src", scenario="merge_2to1"))  # doctest: +SKIP
         >>> state, logs = jax.jit(jax.vmap(trainer.train))(jax.random.split(jax.random.key(0), 3))  # doctest: +SKIP
     """
+    from trafficjax.dqn.pqn import PQNTrainer  # it builds on Trainer
+
     env = SuperSegmentEnv(dataclasses.replace(config.env, auto_reset=True))
-    network = QNetwork(env.n_segments, env.n_actions, hidden=config.hidden, dueling=config.dueling)
+    network = QNetwork(
+        env.n_segments, env.n_actions, hidden=config.hidden, dueling=config.dueling, layer_norm=config.layer_norm
+    )
     optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(config.learning_rate))
-    return Trainer(config=config, env=env, network=network, optimizer=optimizer)
+    if config.algorithm == "pqn" and config.minibatches > env.n_intervals * config.num_envs:
+        raise ConfigError(
+            f"PQN minibatches={config.minibatches} exceeds the {env.n_intervals * config.num_envs} transitions "
+            "of an episode (decisions × num_envs): use fewer minibatches or more environments"
+        )
+    trainer = PQNTrainer if config.algorithm == "pqn" else Trainer
+    return trainer(config=config, env=env, network=network, optimizer=optimizer)
