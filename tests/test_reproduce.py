@@ -67,12 +67,13 @@ def test_reproduce_smoke_end_to_end(tmp_path):
     # numbers in the report match the JSON it was written from
     table1 = json.loads((tmp_path / "table1" / "table1.json").read_text())
     veharr = table1["measures"]["VEHARR"]["columns"]
-    assert {"no-control", "src", "src-tl"} <= set(veharr)
+    assert {"no-control", "src", "src-tl", "src-pqn"} <= set(veharr)
     for entry in veharr.values():
         assert f"{entry['mean']:.1f} ± {entry['std']:.1f}" in report
     src = summary["table1"]["change_vs_no_control_pct"]["VEHARR"]["src"][0]
     assert f"{src:+.1f} %" in report
     best_fit = max(summary["fd"]["fits"], key=lambda f: f["r2"])
     assert f"R² = {best_fit['r2']:.3f}" in report
-    for regime, info in summary["train"].items():
-        assert re.search(rf"\*\*{regime}\*\*: {info['episodes']} episodes", report)
+    for name, info in summary["train"].items():
+        learner = rf"\*\*{name}\*\* \({info['algorithm'].upper()}, {info['reward']} reward\)"
+        assert re.search(rf"{learner}: {info['episodes']} episodes", report)

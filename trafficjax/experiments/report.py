@@ -63,10 +63,17 @@ def _section_poc(s: dict, budget: dict) -> list[str]:
 
 
 def _section_train(s: dict) -> list[str]:
-    lines = ["## 3. Training SRC and SRC-TL (`mainz_a60`)", ""]
-    for regime, t in s.items():
+    lines = [
+        "## 3. Training SRC and SRC-TL (`mainz_a60`)",
+        "",
+        "`src` and `src-tl` are the study's DQN and reward; `src-pqn` is our best learner on SRC "
+        "(PQN with value decomposition on the throughput reward, docs/rl.md).",
+        "",
+    ]
+    for name, t in s.items():
         lines.append(
-            f"- **{regime}**: {t['episodes']} episodes × {t['envs']} parallel environments on demand `{t['demand']}`, "
+            f"- **{name}** ({t['algorithm'].upper()}, {t['reward']} reward): {t['episodes']} episodes × "
+            f"{t['envs']} parallel environments on demand `{t['demand']}`, "
             f"speeds {t['speeds_kmh']} km/h, {t['horizon_s']:.0f} s episodes; mean episode return "
             f"{t['first_return']:.1f} → {t['last_return']:.1f}; {t['seconds']:.0f} s including compilation, "
             f"{t['env_steps_per_s']:,.0f} control steps/s (median)."

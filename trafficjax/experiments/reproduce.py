@@ -27,6 +27,7 @@ class Budget:
     seeds: int  # evaluation seeds
     train_envs: int
     train_episodes: int
+    pqn_envs: int  # parallel environments of the PQN learner (it is built for many)
     horizon_s: float | None  # None: each stage's own horizon (scenario or regime)
     poc_levels: tuple[float, ...]
     compliance: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
@@ -40,19 +41,27 @@ BUDGETS = {
         seeds=1,
         train_envs=4,
         train_episodes=2,
+        pqn_envs=8,
         horizon_s=300.0,
         poc_levels=(0.8, 1.2),
         compliance=(0.5, 1.0),
         controllers="no-control,equal-split,alinea,backpressure",
     ),
     "default": Budget(
-        "default", seeds=3, train_envs=64, train_episodes=30, horizon_s=None, poc_levels=(0.5, 0.7, 0.9, 1.0, 1.1, 1.3)
+        "default",
+        seeds=3,
+        train_envs=64,
+        train_episodes=30,
+        pqn_envs=1024,
+        horizon_s=None,
+        poc_levels=(0.5, 0.7, 0.9, 1.0, 1.1, 1.3),
     ),
     "full": Budget(
         "full",
         seeds=5,
         train_envs=256,
         train_episodes=100,
+        pqn_envs=4096,
         horizon_s=None,
         poc_levels=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3),
     ),
@@ -94,27 +103,43 @@ def _stage_poc(out: Path, model: str, budget: Budget) -> dict:
     return summary
 
 
+# The policies trained: the study's two regimes with its DQN and reward, and our best learner on
+# SRC (docs/rl.md): PQN with value decomposition on the throughput reward.
+LEARNERS = {
+    "src": ("src", {}),
+    "src-tl": ("src-tl", {}),
+    "src-pqn": (
+        "src",
+        {"reward": "throughput", "algorithm": "pqn", "layer_norm": True, "value_decomposition": True},
+    ),
+}
+
+
 def _stage_train(out: Path, model: str, budget: Budget, progress: bool) -> dict:
     from trafficjax.dqn.run import train_regime
 
     trained = {}
-    for regime in REGIMES:
+    for name, (regime, options) in LEARNERS.items():
+        envs = budget.pqn_envs if options.get("algorithm") == "pqn" else budget.train_envs
         config = regime_config(
-            regime, scenario="mainz_a60", model=model, num_envs=budget.train_envs, episodes=budget.train_episodes
+            regime, scenario="mainz_a60", model=model, num_envs=envs, episodes=budget.train_episodes, **options
         )
         if budget.horizon_s is not None:
             config = dataclasses.replace(
                 config,
                 env=dataclasses.replace(config.env, horizon_s=budget.horizon_s),
-                learning_starts=min(config.learning_starts, budget.train_envs),
+                learning_starts=min(config.learning_starts, envs),
             )
         start = time.perf_counter()
-        history = train_regime(config, out / regime, regime=regime, progress=progress)["history"]
-        trained[regime] = {
-            "dir": str(out / regime),
+        history = train_regime(config, out / name, regime=regime, progress=progress)["history"]
+        trained[name] = {
+            "dir": str(out / name),
+            "regime": regime,
+            "algorithm": config.algorithm,
+            "reward": options.get("reward", "study"),
             "seconds": time.perf_counter() - start,
             "episodes": len(history),
-            "envs": budget.train_envs,
+            "envs": envs,
             "first_return": history[0]["episode_return"],
             "last_return": history[-1]["episode_return"],
             "env_steps_per_s": float(np.median([h["env_steps_per_s"] for h in history])),
@@ -221,7 +246,7 @@ def reproduce(out: str | Path = "results", budget: str = "default", model: str =
 
     stage("fd", "1/6 fundamental-diagram study (single_segment)", lambda: _stage_fd(out / "fd", model))
     stage("poc", "2/6 proof of concept at the 2:1 merge", lambda: _stage_poc(out / "poc", model, b))
-    console.rule("[bold]3/6 training SRC and SRC-TL on mainz_a60")
+    console.rule("[bold]3/6 training SRC, SRC-TL and SRC with PQN on mainz_a60")
     start = time.perf_counter()
     summary["train"] = _stage_train(out / "train", model, b, progress)
     summary["seconds"]["train"] = time.perf_counter() - start
