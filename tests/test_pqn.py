@@ -23,6 +23,7 @@ def test_lambda_returns_by_hand():
 def pqn_config(**kw):
     env = EnvConfig(scenario="merge_2to1", demand="high", horizon_s=600.0)
     base = dict(env=env, algorithm="pqn", layer_norm=True, num_envs=32, episodes=12, hidden=32, eps_decay=0.08)
+    base.update(epochs=4, minibatches=8)
     return DQNConfig(**{**base, **kw})
 
 

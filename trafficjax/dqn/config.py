@@ -36,8 +36,8 @@ class DQNConfig:
     # transitions give Q(λ) targets and `epochs` × `minibatches` gradient steps.
     algorithm: str = "dqn"  # "dqn" (the study's) or "pqn"
     td_lambda: float = 0.65
-    epochs: int = 4
-    minibatches: int = 16
+    epochs: int = 8
+    minibatches: int = 32
 
     def __post_init__(self):
         positive = (
