@@ -29,7 +29,7 @@ from trafficjax.control.base import Control
 from trafficjax.errors import ConfigError
 from trafficjax.network import Demand, Network
 from trafficjax.observe import Observation, initial_observation, segment_features
-from trafficjax.rollout import n_intervals, n_steps, run_interval
+from trafficjax.rollout import BATCH_AXIS, n_intervals, n_steps, run_interval, split_over_devices
 from trafficjax.scenario.load import load_scenario
 from trafficjax.simulate import get_model
 
@@ -153,8 +153,9 @@ class SuperSegmentEnv:
 
     def reward(self, net: Network, obs: Observation) -> jax.Array:
         """Per-segment reward (G,): −α_d·[ρ/ρ_J > ρ*] + β_v·v/v_free (the study's reward)
-        + β_q·outflow/capacity (an optional throughput term, off by default), then a share λ of
-        the network mean mixed into each (``reward_sharing``; the sum over segments is unchanged)."""
+        + β_q·outflow/capacity + β_x·network exit flow/exit capacity (``flow_weight``,
+        ``exit_weight``: our throughput terms, off by default), then a share λ of the network mean
+        mixed into each (``reward_sharing``; the sum over segments is unchanged)."""
         feats = self.features(net, obs)
         jam, _, crit, _, _ = self._segment_constants(net)
         threshold = crit / jam if self.config.density_threshold is None else self.config.density_threshold
@@ -296,22 +297,15 @@ class SuperSegmentEnv:
         n_dev = jax.local_device_count()
         if n_dev == 1:
             return self.step_batch
-        mesh = jax.make_mesh((n_dev,), ("batch",), axis_types=(jax.sharding.AxisType.Auto,))
         spec = jax.sharding.PartitionSpec
-        batch_last = lambda x: spec(*(None,) * (x.ndim - 1), "batch") if x.ndim else spec()  # noqa: E731
+        batch_last = lambda x: spec(*(None,) * (x.ndim - 1), BATCH_AXIS) if x.ndim else spec()  # noqa: E731
 
         def step(keys, state, actions, params=None):
             params = params or self.default_params()
             if keys.shape[0] % n_dev:
                 return self.step_batch(keys, state, actions, params)
-            state_spec = jax.tree.map(batch_last, state)
-            first = spec("batch")
-            return jax.shard_map(
-                self.step_batch,
-                mesh=mesh,
-                in_specs=(first, state_spec, first, spec()),
-                out_specs=(first, state_spec, first, first, first),
-                check_vma=False,
-            )(keys, state, actions, params)
+            state_spec, first = jax.tree.map(batch_last, state), spec(BATCH_AXIS)
+            in_specs, out_specs = (first, state_spec, first, spec()), (first, state_spec, first, first, first)
+            return split_over_devices(self.step_batch, n_dev, in_specs, out_specs)(keys, state, actions, params)
 
         return step

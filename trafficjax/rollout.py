@@ -237,6 +237,16 @@ def chunk_episodes(n_cells: int, batch: int) -> int:
     return max(1, min(batch, target))
 
 
+BATCH_AXIS = "batch"  # the mesh axis a batch of episodes is split along
+
+
+def split_over_devices(fn, n_dev: int, in_specs, out_specs):
+    """``fn`` under ``shard_map`` on a one-axis (``BATCH_AXIS``) mesh of ``n_dev`` local devices;
+    the specs say which axis of each argument and output is split."""
+    mesh = jax.make_mesh((n_dev,), (BATCH_AXIS,), axis_types=(jax.sharding.AxisType.Auto,))
+    return jax.shard_map(fn, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False)
+
+
 def batched_rollout(model: Model, controller: Controller, horizon_s: float, *, record: bool = False):
     """One jitted batch of episodes: ``run(net, demand, keys (B,)) -> Episode`` with the batch
     first in every output (measures (B,), final state (B, C), trajectory (B, T, C)).
@@ -264,11 +274,8 @@ def batched_rollout(model: Model, controller: Controller, horizon_s: float, *, r
 
         keys = padded.reshape(n_dev, n_chunks, chunk)
         if n_dev > 1:
-            mesh = jax.make_mesh((n_dev,), ("batch",), axis_types=(jax.sharding.AxisType.Auto,))
             spec = jax.sharding.PartitionSpec
-            chunks = jax.shard_map(
-                chunks, mesh=mesh, in_specs=(spec(), spec(), spec("batch")), out_specs=spec("batch"), check_vma=False
-            )
+            chunks = split_over_devices(chunks, n_dev, (spec(), spec(), spec(BATCH_AXIS)), spec(BATCH_AXIS))
         out = chunks(net, demand, keys)
 
         def batch_first(x):  # (n_dev, n_chunks, *rest, chunk) -> (batch, *rest)
@@ -310,5 +317,6 @@ __all__ = [
     "n_intervals",
     "run_interval",
     "seed_keys",
+    "split_over_devices",
     "use_cpu_cores",
 ]
