@@ -141,12 +141,10 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
     elif item in SYM_METANET:
         out.update(_sym_metanet(item, batch, horizon_s, reps))
     elif item == "dqn":
-        import jax
-
         from benchmarks import bench_dqn
 
         result = bench_dqn.measure(batch, dqn_updates, reps)
-        out.update({k: result[k] for k in ("compile_s", "updates_per_step")}, devices=jax.local_device_count())
+        out.update({k: result[k] for k in ("compile_s", "updates_per_step", "devices")})
         # Per episode of all environments, so medians over rounds rescale both rates exactly.
         out.update(times_s=[result["episode_s"]], measures={})
         out["control_steps_per_episode"] = result["control_steps_per_s"] * result["episode_s"]
