@@ -19,6 +19,7 @@ import numpy as np
 
 from trafficjax.env import EnvConfig, SuperSegmentEnv
 from trafficjax.errors import ConfigError
+from trafficjax.rollout import seed_keys
 
 
 def constant_policy_returns(config: EnvConfig, policies: dict[str, list[int]], seeds: int = 5) -> list[dict]:
@@ -26,20 +27,19 @@ def constant_policy_returns(config: EnvConfig, policies: dict[str, list[int]], s
     final VEHARR and DELAYAVG, averaged over ``seeds`` episodes."""
     env = SuperSegmentEnv(config)
     params = env.default_params()
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(jnp.arange(seeds))
+    keys = seed_keys(0, seeds)
 
     @jax.jit
     def run(action):
-        obs, state = env.reset_batch(keys, params)
+        _, state = env.reset_batch(keys, params)
         actions = jnp.broadcast_to(action, (seeds, env.n_segments))
 
-        def decide(carry, key):
-            _, state = carry
-            obs, state, _, _, info = env.step_batch(jax.random.split(key, seeds), state, actions, params)
-            return (obs, state), (info["reward_per_segment"], info["measures"])
+        def decide(state, key):
+            _, state, _, _, info = env.step_batch(jax.random.split(key, seeds), state, actions, params)
+            return state, (info["reward_per_segment"], info["measures"])
 
         steps = jax.random.split(jax.random.key(1), env.n_intervals)
-        _, (per_segment, measures) = jax.lax.scan(decide, (obs, state), steps)
+        _, (per_segment, measures) = jax.lax.scan(decide, state, steps)
         return per_segment.sum(axis=0).mean(axis=0), jax.tree.map(lambda m: m[-1].mean(), measures)
 
     rows = []
