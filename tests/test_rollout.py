@@ -12,7 +12,8 @@ from trafficjax.control.basic import fixed_speed, no_control
 from trafficjax.ctm import CTM, CTMState, step
 from trafficjax.errors import ConfigError
 from trafficjax.model import StepInputs
-from trafficjax.rollout import batched_rollout, make_episode, n_intervals, n_steps, seed_keys
+from trafficjax.network import Demand
+from trafficjax.rollout import batched_rollout, demand_rates, make_episode, n_intervals, n_steps, seed_keys
 from trafficjax.scenario import load_scenario, parse_scenario
 
 
@@ -159,3 +160,27 @@ def test_controller_limit_reaches_the_cells(road):
     run = batched_rollout(CTM, fixed_speed(50.0), 360.0)
     measures = run(scenario.network, scenario.demand(), seed_keys(0, 1)).measures
     np.testing.assert_allclose(measures["SPEEDAVG"], 50.0, rtol=1e-5)  # free flow at the limit
+
+
+def test_demand_steps_down_at_the_last_knot():
+    """Two knots at the end time make a step there too: at t = 1500 the rate is already the last
+    knot's (issue 16: the zero-width last interval kept the old rate for one more step)."""
+    t = jnp.array([[0.0, 500.0, 500.0, 1500.0, 1500.0]])
+    v = jnp.array([[2880.0, 2880.0, 1440.0, 1440.0, 0.0]])
+    rates = demand_rates(Demand(t, v, v), v, jnp.array([499.0, 500.0, 1500.0, 1501.0]))
+    np.testing.assert_array_equal(rates[:, 0], [2880.0, 1440.0, 0.0, 0.0])
+    # The same pattern padded with repeats of its last knot (as for an origin with fewer knots
+    # than another) gives the same rates.
+    padded_t, padded_v = jnp.pad(t, ((0, 0), (0, 2)), mode="edge"), jnp.pad(v, ((0, 0), (0, 2)), mode="edge")
+    again = demand_rates(Demand(padded_t, padded_v, padded_v), padded_v, jnp.array([499.0, 500.0, 1500.0, 1501.0]))
+    np.testing.assert_array_equal(again, rates)
+
+
+def test_pattern_that_ends_with_a_step_adds_rate_times_duration(road):
+    """[[0, r], [504, r], [504, 0]] at 3.6 s steps: exactly r·504 s of vehicles (140 steps), not a
+    141st step at t = 504."""
+    road["demand"]["patterns"]["base"]["entry"] = [[0, 1800], [504, 1800], [504, 0]]
+    scenario = parse_scenario(road)
+    run = batched_rollout(CTM, no_control(), 720.0)
+    totals = served(run(scenario.network, scenario.demand(), seed_keys(0, 1)).measures)
+    np.testing.assert_allclose(totals, 1800 * 504 / 3600, rtol=1e-5)

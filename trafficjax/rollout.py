@@ -65,8 +65,9 @@ def _trailing(x, batch: tuple[int, ...]):
 
 def demand_rates(demand: Demand, knots_vph, t_s) -> jax.Array:
     """Demand rate (S, O, *B) veh/h at times ``t_s`` (S,): ``jnp.interp`` in each origin's knots
-    (O, K, *B), constant beyond the ends. The knot search depends on time only, so it runs once
-    for all episodes of a batch."""
+    (O, K, *B), constant beyond the ends and right-continuous at a step (two knots at one time),
+    the last knot included. The knot search depends on time only, so it runs once for all
+    episodes of a batch."""
     time = demand.time_s  # (O, K), shared by every episode
     n_knots = time.shape[1]
     origin = np.arange(time.shape[0])[None, :]
@@ -76,7 +77,7 @@ def demand_rates(demand: Demand, knots_vph, t_s) -> jax.Array:
     t_lo, dx = time[origin, upper - 1], time[origin, upper] - time[origin, upper - 1]
     flat = jnp.abs(dx) <= np.spacing(np.finfo(np.float32).eps)
     frac = jnp.where(flat, 0.0, (t - t_lo) / jnp.where(flat, 1.0, dx))
-    below, above = t < time[None, :, 0], t > time[None, :, -1]
+    below, above = t < time[None, :, 0], t >= time[None, :, -1]  # from the last knot on: its rate
     lo = jnp.where(below, 0, jnp.where(above, n_knots - 1, upper - 1))
     hi = jnp.where(below, 0, jnp.where(above, n_knots - 1, upper))
     frac = jnp.where(below | above, 0.0, frac)
