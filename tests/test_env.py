@@ -139,3 +139,17 @@ def test_vector_env_next_step_autoreset():
     assert not trunc.any()
     first_obs, _ = gym.make("trafficjax/Merge2to1-v0", **SHORT).reset(seed=0)
     np.testing.assert_allclose(obs[0], first_obs, atol=1e-6)  # an empty network looks the same
+
+
+def test_short_last_interval_observes_its_real_length():
+    """A horizon ending mid-interval (130 s = 2 × 60 s + 10 s): the last observation's rates are
+    per hour of the 10 s it lasted and its time is the horizon (issue 16, fix 2)."""
+    env = SuperSegmentEnv(EnvConfig(scenario="merge_2to1", demand="low", horizon_s=130.0, auto_reset=False))
+    _, state = env.reset(jax.random.key(0))
+    action = jnp.full(env.n_segments, 2, jnp.int32)
+    step = jax.jit(env.step)
+    for _ in range(env.n_intervals):
+        _, state, _, done, _ = step(jax.random.key(1), state, action)
+    assert bool(done)
+    assert float(state.obs.time_s) == 130.0
+    np.testing.assert_allclose(state.obs.demand_vph, 600.0, rtol=1e-5)  # the low pattern: 600 veh/h each

@@ -161,7 +161,9 @@ def run_interval(
     carry = (state, metrics.CellSums.zeros(net, batch), IntervalStats.zeros(net, batch))
     (state, sums, stats), rows = jax.lax.scan(substep, carry, (jnp.arange(steps), new_vehicles))
     acc = metrics.fold(acc, sums)  # measures' terms summed over cells once per interval
-    obs = observe(net, state.vehicles, state.queue_veh, stats, (j + 1) * steps * dt_s, net.sim.control_interval_s)
+    # A last interval cut short by the horizon lasts only its live steps: rates per hour of those.
+    live = jnp.clip(total_steps - j * steps, 1, steps) if partial else steps
+    obs = observe(net, state.vehicles, state.queue_veh, stats, (j * steps + live) * dt_s, live * dt_s)
     return state, acc, obs, rows
 
 
