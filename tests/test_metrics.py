@@ -48,9 +48,11 @@ def test_free_flow_road_hand_computed(road):
     assert m["SPEEDAVG"] == pytest.approx(100.0, rel=1e-5)
     assert m["TTS"] == pytest.approx(vht, rel=1e-5)
     assert m["TRAVTMAVG"] == pytest.approx(vht * 3600 / 90, rel=1e-5)  # 34.02 s per vehicle served
-    for name in ("DELAYTOT", "DELAYAVG", "DELAYSTOPTOT", "DELAYSTOPAVG", "DELAYLATENT", "STOPSTOT", "STOPSAVG"):
+    zero = ("DELAYTOT", "DELAYAVG", "DELAYTOT_FREESPEED", "DELAYAVG_FREESPEED", "DELAYSTOPTOT", "DELAYSTOPAVG")
+    for name in (*zero, "DELAYLATENT", "STOPSTOT", "STOPSAVG"):
         assert m[name] == pytest.approx(0.0, abs=1e-4), name
-    assert m["EMISSIONSCO2"] == pytest.approx(100.0 * vht * barth_g_per_km(100.0) / 1000, rel=1e-5)
+    assert m["CO2TOT"] == pytest.approx(100.0 * vht * barth_g_per_km(100.0) / 1000, rel=1e-5)
+    assert m["EMISSIONSCO2"] == pytest.approx(barth_g_per_km(100.0) / 1000, rel=1e-5)  # g per vehicle-metre
 
 
 def test_measures_follow_their_definitions_on_a_congested_road(road):
@@ -86,6 +88,7 @@ def test_measures_follow_their_definitions_on_a_congested_road(road):
     delay = (vht_c * (1 - v / 100.0)).sum()
     stop_delay = (vht_c * stopped).sum()
     co2_kg = (vht_c * v * barth_g_per_km(v)).sum() / 1000
+    normalise = (served + latent) / served  # scaled up for the vehicles kept out
     expected = {
         "VEHARR": arrived,
         "VEHACT": active,
@@ -94,14 +97,17 @@ def test_measures_follow_their_definitions_on_a_congested_road(road):
         "SPEEDAVG": vkt / vht,
         "TTS": vht + latent_vh,
         "TRAVTMAVG": vht * 3600 / served,
-        "DELAYTOT": delay,
+        "DELAYTOT": delay,  # no limit in force: the desired speed is the free speed
         "DELAYAVG": delay * 3600 / served,
+        "DELAYTOT_FREESPEED": delay,
+        "DELAYAVG_FREESPEED": delay * 3600 / served,
         "DELAYSTOPTOT": stop_delay,
         "DELAYSTOPAVG": stop_delay * 3600 / served,
         "DELAYLATENT": latent_vh,
         "STOPSTOT": stops.sum(),
         "STOPSAVG": stops.sum() / served,
-        "EMISSIONSCO2": co2_kg * (served + latent) / served,  # scaled up for the vehicles kept out
+        "CO2TOT": co2_kg * normalise,
+        "EMISSIONSCO2": co2_kg / vkt * normalise,  # kg per veh·km = g per veh·m
     }
     assert set(expected) == set(MEASURES)
     for name, value in expected.items():
@@ -109,4 +115,39 @@ def test_measures_follow_their_definitions_on_a_congested_road(road):
     # The case is not trivial: a queue, stopped traffic, stops and latent demand all occur.
     assert latent > 50 and stop_delay > 1 and stops.sum() > 50 and latent_vh > 1
     assert arrived + active + latent == pytest.approx(1500 * horizon / 3600, rel=1e-5)
-    assert m["EMISSIONSCO2"] > co2_kg * 1.05
+    assert m["CO2TOT"] > co2_kg * 1.05
+
+
+def test_delay_against_the_speed_in_force_hand_computed(road):
+    """One 100 m cell (v_f·dt = the cell) fed 900 veh/h with a 600 veh/h exit, under a 60 km/h
+    limit obeyed by half the drivers: the speed in force is 0.5·60 + 0.5·100 = 80 km/h. The
+    one-cell CTM recursion is written out here; Vissim's delay counts time lost against 80 km/h,
+    the free-speed delay against 100 km/h."""
+    road["links"][0]["length_m"] = 100
+    road["destinations"][0]["capacity_vph"] = 600
+    scenario = parse_scenario(road)
+    net = scenario.network.replace(compliance=np.float32(0.5))
+    from trafficjax.control.registry import make_controller
+
+    episode = batched_rollout(CTM, make_controller("fixed-speed:60"), 360.0)(net, scenario.demand(), seed_keys(0, 1))
+    m = {k: float(v[0]) for k, v in episode.measures.items()}
+
+    dt_h, length_km, v_des, jam = 0.001, 0.1, 80.0, 150.0
+    wave = 1800.0 / (jam - 18.0)
+    capacity = v_des * wave * jam / (v_des + wave)  # the triangle under the limit: Q(v) = v·w·ρ_J/(v + w)
+    n, queue, delay, free_delay, vht = 0.0, 0.0, 0.0, 0.0, 0.0
+    for _ in range(100):
+        rho = n / length_km
+        out = min(v_des * rho, capacity, 600.0) * dt_h
+        enter = min(queue + 0.9, min(capacity, wave * (jam - rho)) * dt_h)
+        speed = min(out * length_km / (n * dt_h), v_des) if n > 1e-6 else v_des
+        vht += n * dt_h
+        delay += n * dt_h * (1 - speed / v_des)
+        free_delay += n * dt_h * (1 - speed / 100.0)
+        n, queue = n + enter - out, queue + 0.9 - enter
+    assert delay > 0.5 and free_delay > delay + 0.01  # congestion delay, and the limit's own share
+    assert m["DELAYTOT"] == pytest.approx(delay, rel=1e-4)
+    assert m["DELAYTOT_FREESPEED"] == pytest.approx(free_delay, rel=1e-4)
+    served = m["VEHARR"] + m["VEHACT"]
+    assert m["DELAYAVG"] == pytest.approx(delay * 3600 / served, rel=1e-4)
+    assert m["TRAVTMAVG"] == pytest.approx(vht * 3600 / served, rel=1e-4)

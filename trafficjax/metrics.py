@@ -28,14 +28,17 @@ MEASURES = {
     "STOPSAVG": ("stops/veh", "down", "flow smoothness"),
     "STOPSTOT": ("stops", "down", "flow smoothness"),
     "DELAYAVG": ("s/veh", "down", "delay"),
+    "DELAYAVG_FREESPEED": ("s/veh", "down", "delay"),
     "DELAYSTOPAVG": ("s/veh", "down", "delay"),
     "DELAYTOT": ("veh·h", "down", "delay"),
+    "DELAYTOT_FREESPEED": ("veh·h", "down", "delay"),
     "DELAYSTOPTOT": ("veh·h", "down", "delay"),
     "DELAYLATENT": ("veh·h", "down", "congestion"),
     "DEMANDLATENT": ("veh", "down", "congestion"),
     "VEHACT": ("veh", "down", "congestion"),
     "TRAVTMAVG": ("s/veh", "down", "delay"),
-    "EMISSIONSCO2": ("kg", "down", "emissions"),
+    "EMISSIONSCO2": ("g/veh·m", "down", "emissions"),
+    "CO2TOT": ("kg", "down", "emissions"),
     "TTS": ("veh·h", "down", "delay"),
 }
 
@@ -54,7 +57,8 @@ class Accumulators:
 
     vht: jax.Array  # veh·h in the network
     vkt: jax.Array  # veh·km
-    delay_vh: jax.Array  # veh·h lost against free-flow speed
+    delay_vh: jax.Array  # veh·h lost against the desired speed in force (Vissim's delay)
+    free_delay_vh: jax.Array  # veh·h lost against the free speed
     stop_delay_vh: jax.Array  # veh·h spent in stopped cells
     stops: jax.Array  # veh entering a stopped cell from a moving one
     co2_g: jax.Array
@@ -65,7 +69,7 @@ class Accumulators:
 
     @classmethod
     def zeros(cls, batch: tuple[int, ...] = ()) -> Accumulators:
-        return cls(*(jnp.zeros(batch, jnp.float32) for _ in range(10)))
+        return cls(*(jnp.zeros(batch, jnp.float32) for _ in range(11)))
 
 
 @struct.dataclass
@@ -77,6 +81,7 @@ class CellSums:
     vht: jax.Array  # (C, *B)
     vkt: jax.Array  # (C, *B)
     delay_vh: jax.Array  # (C, *B)
+    free_delay_vh: jax.Array  # (C, *B)
     stop_delay_vh: jax.Array  # (C, *B)
     stops: jax.Array  # (C, *B)
     co2_g: jax.Array  # (C, *B)
@@ -88,7 +93,7 @@ class CellSums:
     @classmethod
     def zeros(cls, net: Network, batch: tuple[int, ...] = ()) -> CellSums:
         c, o, d = net.topo.n_cells, net.topo.n_origins, len(net.topo.destination_cell)
-        return cls(*(jnp.zeros((n, *batch), jnp.float32) for n in (c, c, c, c, c, c, o, o, o, d)))
+        return cls(*(jnp.zeros((n, *batch), jnp.float32) for n in (c, c, c, c, c, c, c, o, o, o, d)))
 
     def add(self, net: Network, vehicles, queue_veh, flows: StepFlows, arrivals_veh) -> CellSums:
         """Add one step; ``vehicles`` and ``queue_veh`` are the state at the start of the step."""
@@ -106,7 +111,10 @@ class CellSums:
         return CellSums(
             vht=self.vht + vht_c,
             vkt=self.vkt + vkt_c,
-            delay_vh=self.delay_vh + vht_c * (1.0 - v / free_speed),
+            # Vissim's delay: time lost against the desired speed in force (the compliance-blended
+            # limit, at most v_f), so a commanded slow-down is no delay (the study's Table 1, note 1).
+            delay_vh=self.delay_vh + vht_c * jnp.maximum(1.0 - v / flows.desired_speed_kmh, 0.0),
+            free_delay_vh=self.free_delay_vh + vht_c * (1.0 - v / free_speed),
             stop_delay_vh=self.stop_delay_vh + jnp.where(stopped, vht_c, 0.0),
             stops=self.stops + jnp.where(stopped & upstream_moving, flows.inflow_veh, 0.0),
             co2_g=self.co2_g + vkt_c * co2_g_per_km(v),
@@ -142,15 +150,19 @@ def finalize(acc: Accumulators, vehicles, queue_veh) -> dict[str, jax.Array]:
         "STOPSAVG": acc.stops / served,
         "STOPSTOT": acc.stops,
         "DELAYAVG": acc.delay_vh * per_vehicle_s,
+        "DELAYAVG_FREESPEED": acc.free_delay_vh * per_vehicle_s,
         "DELAYSTOPAVG": acc.stop_delay_vh * per_vehicle_s,
         "DELAYTOT": acc.delay_vh,
+        "DELAYTOT_FREESPEED": acc.free_delay_vh,
         "DELAYSTOPTOT": acc.stop_delay_vh,
         "DELAYLATENT": acc.latent_vh,
         "DEMANDLATENT": latent,
         "VEHACT": active,
         "TRAVTMAVG": acc.vht * per_vehicle_s,
         # Normalised for latent demand: scaled up to all vehicles that wanted to travel, so a
-        # controller cannot look cleaner by keeping vehicles out of the network.
-        "EMISSIONSCO2": acc.co2_g / 1000.0 * (served + latent) / served,
+        # controller cannot look cleaner by keeping vehicles out of the network. EMISSIONSCO2 is
+        # per vehicle-metre driven, as the study reports it; CO2TOT the mass.
+        "EMISSIONSCO2": acc.co2_g / jnp.maximum(acc.vkt * 1000.0, 1e-9) * (served + latent) / served,
+        "CO2TOT": acc.co2_g / 1000.0 * (served + latent) / served,
         "TTS": acc.vht + acc.latent_vh,
     }

@@ -27,6 +27,7 @@ class StepFlows:
     entered_veh: jax.Array  # (O,) vehicles leaving origin queues into the network
     exited_veh: jax.Array  # (D,) vehicles reaching destinations
     speed_kmh: jax.Array  # (C,) space-mean speed in each cell during the step
+    desired_speed_kmh: jax.Array  # (C,) speed in force: the compliance-blended limit, at most the free speed
 
 
 class Model(NamedTuple):

@@ -196,6 +196,7 @@ def step(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTMState, S
         entered_veh=entered_veh,
         exited_veh=exited_veh,
         speed_kmh=jnp.minimum(speed_now, speed),
+        desired_speed_kmh=jnp.broadcast_to(speed, speed_now.shape),
     )
     return new_state, flows
 

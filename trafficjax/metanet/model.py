@@ -146,6 +146,8 @@ def step(net: Network, state: MetanetState, inputs: StepInputs) -> tuple[Metanet
         entered_veh=entered_veh,
         exited_veh=outflow_veh[topo.destination_cell],
         speed_kmh=jnp.where(bypass, free, speed_now),
+        # Drivers aim at (1 + α)·limit (Hegyi 2005), never above the free speed.
+        desired_speed_kmh=jnp.broadcast_to(jnp.minimum(free, (1.0 + p.alpha) * limit), speed_now.shape),
     )
     return new_state, flows
 
