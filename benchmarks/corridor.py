@@ -121,6 +121,48 @@ def uxsim_run(scale: int = 1, cpp: bool = False, deltan: int = 5, horizon_s: flo
     return {"VEHARR": arrived, "TTS": time_s / 3600.0}
 
 
+def unsim_problem(scale: int = 1, horizon_s: float = HORIZON_S):
+    """The corridor in UNsim (Seo 2026, a JAX link transmission model): ``(params, config)`` of
+    ``unsim.unsim_diff.world_to_jax``.
+
+    UNsim links have no lanes: each link gets the FD of its lane count directly, capacity
+    ``LANES·Q`` (veh/s) and the wave speed w (m/s), from which UNsim derives the jam density
+    ``LANES·κ``. Links are whole (LTM: one link, no cells), merges are UNsim's priority merge
+    with the same 2/3 : 1/3 weights, origins are point queues at the ramps' upstream nodes and
+    the destination is free.
+    """
+    import unsim
+    from unsim.unsim_diff import world_to_jax
+
+    world = unsim.World(name="corridor", deltat=DT_S, tmax=horizon_s, reaction_time=REACTION_S,
+                        print_mode=0, save_mode=0, show_mode=0)  # fmt: skip
+    mains, ramps = _sections(scale)
+    u, w, q = FREE_KMH / 3.6, WAVE_KMH / 3.6, CAPACITY_VPHPL / 3600.0  # m/s, m/s, veh/s per lane
+    x = 0.0
+    world.addNode("n0", 0.0, 0.0)
+    for i, (m, km) in enumerate(mains):
+        x += km * 1000.0
+        world.addNode(f"n{i + 1}", x, 0.0)
+        world.addLink(m, f"n{i}", f"n{i + 1}", km * 1000.0, free_flow_speed=u, capacity=LANES * q,
+                      backward_wave_speed=w, merge_priority=PRIORITY_MAIN)  # fmt: skip
+    for i, (r, at_km, vph) in enumerate(ramps):
+        world.addNode(f"o{r}", at_km * 1000.0, -RAMP_KM * 1000.0)
+        world.addLink(r, f"o{r}", f"n{i + 1}", RAMP_KM * 1000.0, free_flow_speed=u, capacity=q,
+                      backward_wave_speed=w, merge_priority=1 - PRIORITY_MAIN)  # fmt: skip
+        world.adddemand(f"o{r}", f"n{len(mains)}", 0, DEMAND_END_S, vph / 3600.0)
+    world.adddemand("n0", f"n{len(mains)}", 0, DEMAND_END_S, MAIN_VPH / 3600.0)
+    return world_to_jax(world)
+
+
+def unsim_measures(params, config, demand_scale=1.0, differentiable: bool = False) -> dict:
+    """UNsim's vehicles arrived and TTS (veh·h: time on links plus waiting at origins) with all
+    demand scaled by ``demand_scale``; pure JAX, so it can be jitted, vmapped and differentiated."""
+    from unsim.unsim_diff import simulate, total_travel_time, trip_completed
+
+    state = simulate(params._replace(demand_rate=params.demand_rate * demand_scale), config, differentiable)
+    return {"VEHARR": trip_completed(state, config), "TTS": total_travel_time(state, config) / 3600.0}
+
+
 class NumpyCTM:
     """A plain NumPy batched CTM of the corridor: the "write it yourself" baseline.
 

@@ -21,7 +21,11 @@ Items, each in its own process, in alternating order over ``--rounds``, medians 
    ``Function.mapaccum`` call per episode) and ``sym-metanet-map`` (that function ``.map``-ped
    over the batch on one thread per core);
 6. ``dqn``: DQN training throughput (control steps/s, gradient steps/s) from
-   ``bench_dqn.measure`` at each number of parallel environments.
+   ``bench_dqn.measure`` at each number of parallel environments;
+7. ``unsim``: the corridor in UNsim (``corridor.unsim_problem``, a differentiable JAX link
+   transmission model), one jitted episode at batch 1 and ``jax.vmap``-ped over the batch
+   otherwise; ``unsim-grad`` and ``trafficjax-grad``: the gradient (with the value) of TTS with
+   respect to a scale on all demand, one jitted ``jax.value_and_grad`` call per episode.
 
 Every simulator reports its measures (vehicles arrived and TTS on the corridor, TTS on
 ``hegyi2005``), so readers see the same traffic was simulated; ratios (trafficjax / peer) are
@@ -42,11 +46,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import common, corridor  # noqa: E402
 
-PEERS = {"uxsim": ("uxsim",), "sym-metanet": ("sym_metanet", "casadi")}  # peer -> modules it needs
+PEERS = {"uxsim": ("uxsim",), "sym-metanet": ("sym_metanet", "casadi"), "unsim": ("unsim",)}  # peer -> modules
 SYM_METANET = ("sym-metanet-loop", "sym-metanet-mapaccum", "sym-metanet-map")
-ITEMS = ("trafficjax", "uxsim", "uxsim-cpp", "numpy", "bare", "scaling", "metanet", *SYM_METANET, "dqn")
-CORRIDOR_ITEMS, METANET_ITEMS = ITEMS[:6], ("metanet", *SYM_METANET)
+CORRIDOR_ITEMS = ("trafficjax", "uxsim", "uxsim-cpp", "unsim", "numpy", "bare", "scaling")
+GRADIENT_ITEMS = ("trafficjax-grad", "unsim-grad")
+METANET_ITEMS = ("metanet", *SYM_METANET)
+ITEMS = (*CORRIDOR_ITEMS, *GRADIENT_ITEMS, *METANET_ITEMS, "dqn")
 TARGETS = {"uxsim-cpp": 150.0, "sym-metanet-mapaccum": 30.0}  # issue 8: trafficjax at batch >= 1024 / peer
+UNSIM_TARGETS = {1: 2.0, 1024: 10.0, "grad": 2.0}  # issue 17: trafficjax / UNsim at these batches, gradient
+TTS_TOLERANCE = 0.02  # issue 17: trafficjax's corridor TTS within 2 % of UNsim's
 
 
 def available(peer: str) -> bool:
@@ -78,6 +86,51 @@ def _trafficjax_rollout(model, scenario, net, batch: int, horizon_s: float, reps
     )
     timing["measures"] = timing.pop("output").measures
     return {**timing, "cells": net.topo.n_cells, "steps": n_steps(net, horizon_s)}
+
+
+def _trafficjax_grad(scenario, horizon_s: float, reps: int) -> dict:
+    """``jax.value_and_grad`` of one episode's TTS with respect to a scale on every demand knot."""
+    import jax
+    import jax.numpy as jnp
+
+    import trafficjax as tj
+    from trafficjax.control.basic import no_control
+    from trafficjax.rollout import compiler_options, make_episode
+
+    episode = make_episode(tj.CTM, no_control(), horizon_s)
+    net, demand = scenario.network, scenario.demand()
+
+    def tts(scale):
+        scaled = demand.replace(low_vph=demand.low_vph * scale, high_vph=demand.high_vph * scale)
+        return episode(net, scaled, jax.random.key(0)).measures["TTS"]
+
+    fn = jax.jit(jax.value_and_grad(tts))
+    timing = common.time_jitted(fn, jnp.float32(1.0), reps=reps, compiler_options=compiler_options())
+    value, grad = timing.pop("output")
+    return {**timing, "measures": {"TTS": float(value), "dTTS_dscale": float(grad)}}
+
+
+def _unsim(item: str, batch: int, scale: int, horizon_s: float, reps: int) -> dict:
+    """UNsim on the corridor: its forward-only scan (``differentiable=False``) jitted for one
+    episode or vmapped over ``batch`` demand scales (all 1), or its differentiable scan under
+    ``jax.value_and_grad``. UNsim's own compile options, one JAX device (as a user runs it)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    params, config = corridor.unsim_problem(scale, horizon_s)
+    out = {"steps": config.tsize, "links": config.n_links}
+    if item == "unsim-grad":
+        tts = lambda p, k: corridor.unsim_measures(p, config, k, differentiable=True)["TTS"]  # noqa: E731
+        timing = common.time_jitted(jax.jit(jax.value_and_grad(tts, argnums=1)), params, jnp.float32(1.0), reps=reps)
+        value, grad = timing.pop("output")
+        return {**out, **timing, "batch": 1, "measures": {"TTS": float(value), "dTTS_dscale": float(grad)}}
+    one = lambda p, k: corridor.unsim_measures(p, config, k)  # noqa: E731
+    fn = jax.jit(one) if batch == 1 else jax.jit(jax.vmap(one, in_axes=(None, 0)))
+    scales = jnp.float32(1.0) if batch == 1 else jnp.ones(batch, jnp.float32)
+    timing = common.time_jitted(fn, params, scales, reps=reps)
+    measures = {k: float(np.mean(v)) for k, v in timing.pop("output").items()}
+    return {**out, **timing, "measures": measures}
 
 
 def _sym_metanet(item: str, batch: int, horizon_s: float, reps: int) -> dict:
@@ -138,6 +191,14 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
         out["measures"] = {
             k: float(np.mean(measures[k])) for k in (("TTS",) if item == "metanet" else ("VEHARR", "TTS"))
         }
+    elif item == "trafficjax-grad":
+        from trafficjax.rollout import use_cpu_cores
+        from trafficjax.scenario import parse_scenario
+
+        out["devices"] = use_cpu_cores()
+        out.update(_trafficjax_grad(parse_scenario(corridor.scenario_dict(scale)), horizon_s, reps))
+    elif item in ("unsim", "unsim-grad"):
+        out.update(_unsim(item, batch, scale, horizon_s, reps))
     elif item in SYM_METANET:
         out.update(_sym_metanet(item, batch, horizon_s, reps))
     elif item == "dqn":
@@ -176,11 +237,23 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
 
 
 def plan_items(
-    batches, numpy_batches, scales, scaling_batch, horizon_s, metanet_batches, map_batches, metanet_horizon_s, dqn_envs
+    batches,
+    numpy_batches,
+    scales,
+    scaling_batch,
+    horizon_s,
+    metanet_batches,
+    map_batches,
+    metanet_horizon_s,
+    dqn_envs,
+    unsim_batches=(),
 ) -> list[tuple]:
     """(item, batch, scale, horizon) for every measurement; peers missing here are skipped."""
     plan = [("trafficjax", b, 1, horizon_s) for b in batches]
     plan += [(p, 1, 1, horizon_s) for p in ("uxsim", "uxsim-cpp") if available("uxsim")]
+    plan += [("trafficjax-grad", 1, 1, horizon_s)]
+    if available("unsim"):
+        plan += [("unsim", b, 1, horizon_s) for b in unsim_batches] + [("unsim-grad", 1, 1, horizon_s)]
     plan += [("numpy", b, 1, horizon_s) for b in numpy_batches]
     plan += [("bare", b, 1, horizon_s) for b in batches]
     plan += [("scaling", scaling_batch, s, horizon_s) for s in scales if s != 1]
@@ -224,23 +297,40 @@ def run_all(plan, rounds: int, reps: int, dqn_updates: int = 1) -> list[dict]:
     return rows
 
 
-def _pair(fast: dict, slow: dict, name: str) -> dict:
+def _pair(fast: dict, slow: dict, name: str, target: float | None = None) -> dict:
     """trafficjax row ``fast`` against peer row ``slow`` in episodes/s, with the issue's target where one applies."""
     out = {"pair": name, "ratio": fast["episodes_per_s"] / slow["episodes_per_s"]}
-    if slow["item"] in TARGETS and fast["batch"] >= 1024:
-        out.update(target=TARGETS[slow["item"]], met=out["ratio"] >= TARGETS[slow["item"]])
+    if "episodes_per_cpu_s" in fast and "episodes_per_cpu_s" in slow:  # what a loaded machine distorts less
+        out["cpu_ratio"] = fast["episodes_per_cpu_s"] / slow["episodes_per_cpu_s"]
+    if target is None and slow["item"] in TARGETS and fast["batch"] >= 1024:
+        target = TARGETS[slow["item"]]
+    if target is not None:
+        out.update(target=target, met=out["ratio"] >= target)
     return out
+
+
+def _same_tts(ours: dict, peer: dict, name: str) -> dict:
+    """trafficjax's TTS over the peer's, and whether it is within ``TTS_TOLERANCE``."""
+    ratio = ours["measures"]["TTS"] / peer["measures"]["TTS"]
+    return {"pair": name, "ratio": ratio, "tolerance": TTS_TOLERANCE, "met": abs(ratio - 1.0) <= TTS_TOLERANCE}
 
 
 def ratios(rows: list[dict]) -> list[dict]:
     """trafficjax / peer, pair by pair: per episode against one-episode peers (UXsim, sym-metanet's
     loop and ``mapaccum``), at the same batch otherwise."""
     tj = {r["batch"]: r for r in rows if r["item"] == "trafficjax"}
+    tj_grad = next((r for r in rows if r["item"] == "trafficjax-grad"), None)
     metanet = {r["batch"]: r for r in rows if r["item"] == "metanet"}
     out = []
     for peer in rows:
         if peer["item"] in ("uxsim", "uxsim-cpp"):
             out += [_pair(t, peer, f"trafficjax B={b} / {peer['item']}") for b, t in sorted(tj.items())]
+        elif peer["item"] == "unsim" and peer["batch"] in tj:
+            b = peer["batch"]
+            out.append(_pair(tj[b], peer, f"trafficjax B={b} / unsim B={b}", UNSIM_TARGETS.get(b)))
+            out.append(_same_tts(tj[b], peer, f"TTS: trafficjax / unsim B={b}"))
+        elif peer["item"] == "unsim-grad" and tj_grad is not None:
+            out.append(_pair(tj_grad, peer, "TTS gradient: trafficjax / unsim", UNSIM_TARGETS["grad"]))
         elif peer["item"] in ("numpy", "bare") and peer["batch"] in tj:
             t = tj[peer["batch"]]
             key = "cell_updates_per_s"
@@ -305,6 +395,26 @@ def _metanet_table(rows: list[dict]) -> str:
     )
 
 
+def _gradient_table(rows: list[dict]) -> str:
+    headers = ["engine", "horizon (s)", "call (ms)", "calls/s", "compile (s)", "peak RSS (MiB)", "TTS (veh·h)"]
+    return common.markdown_table(
+        [*headers, "dTTS/d(demand scale) (veh·h)"],
+        [
+            [
+                r["item"].removesuffix("-grad"),
+                f"{r['horizon_s']:g}",
+                f"{1e3 * r['median_s']:.2f}",
+                _cell(r, "episodes_per_s", ",.1f"),
+                _cell(r, "compile_s", ".1f"),
+                _cell(r, "peak_rss_mb", ",.0f"),
+                _measure(r, "TTS", ".2f"),
+                _measure(r, "dTTS_dscale", ".1f"),
+            ]
+            for r in rows
+        ],
+    )
+
+
 def _dqn_table(rows: list[dict]) -> str:
     headers = ["envs", "updates/step", "devices", "compile (s)", "episode (s)", "control steps/s"]
     return common.markdown_table(
@@ -326,7 +436,10 @@ def _dqn_table(rows: list[dict]) -> str:
 
 
 def _target(x: dict) -> str:
-    return f"≥ {x['target']:g}×: {'met' if x['met'] else 'missed'}" if "target" in x else ""
+    verdict = "met" if x.get("met") else "missed"
+    if "tolerance" in x:
+        return f"within {100 * x['tolerance']:g} %: {verdict}"
+    return f"≥ {x['target']:g}×: {verdict}" if "target" in x else ""
 
 
 def markdown(payload: dict) -> str:
@@ -340,6 +453,7 @@ def markdown(payload: dict) -> str:
     rows = payload["rows"]
     sections = [
         ("Corridor (CTM)", CORRIDOR_ITEMS, _corridor_table),
+        ("Corridor: gradient of TTS with respect to a demand scale (batch 1)", GRADIENT_ITEMS, _gradient_table),
         ("METANET on hegyi2005 (no control)", METANET_ITEMS, _metanet_table),
         ("DQN training (bench_dqn.measure)", ("dqn",), _dqn_table),
     ]
@@ -348,8 +462,17 @@ def markdown(payload: dict) -> str:
         if selected:
             lines += ["", f"#### {title}", "", table(selected)]
     if payload["ratios"]:
-        pairs = [[x["pair"], f"{x['ratio']:,.3g}×", _target(x)] for x in payload["ratios"]]
-        lines += ["", "#### Ratios", "", common.markdown_table(["pair", "ratio", "target"], pairs)]
+        pairs = [
+            [
+                x["pair"],
+                f"{x['ratio']:,.4g}×" if "tolerance" in x else f"{x['ratio']:,.3g}×",
+                f"{x['cpu_ratio']:,.3g}×" if "cpu_ratio" in x else "",
+                _target(x),
+            ]
+            for x in payload["ratios"]
+        ]
+        headers = ["pair", "ratio", "per CPU-second", "target (on the ratio)"]
+        lines += ["", "#### Ratios", "", common.markdown_table(headers, pairs)]
     if payload["skipped"]:
         lines += ["", "Skipped (not installed): " + ", ".join(payload["skipped"])]
     return "\n".join(lines)
@@ -359,7 +482,7 @@ def _peer_versions() -> dict[str, str]:
     from importlib import metadata
 
     versions = {}
-    for dist in ("uxsim", "sym-metanet", "casadi"):
+    for dist in ("uxsim", "unsim", "sym-metanet", "casadi"):
         with contextlib.suppress(metadata.PackageNotFoundError):
             versions[dist] = metadata.version(dist)
     return versions
@@ -369,6 +492,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--numpy-batches", type=int, nargs="+", default=[1, 64, 1024])
+    parser.add_argument("--unsim-batches", type=int, nargs="+", default=[1, 1024], help="UNsim batch sizes (vmapped)")
     parser.add_argument("--scales", type=int, nargs="+", default=[1, 4, 16])
     parser.add_argument("--scaling-batch", type=int, default=1024)
     parser.add_argument("--horizon", type=float, default=corridor.HORIZON_S)
@@ -391,6 +515,7 @@ def main(argv=None) -> int:
         return 0
     if args.quick:
         args.batches, args.numpy_batches, args.scales, args.scaling_batch = [4], [4], [1, 2], 4
+        args.unsim_batches = [4]
         args.metanet_batches, args.map_batches, args.metanet_horizon, args.dqn_envs = [4], [4], 600.0, [4]
         args.horizon, args.rounds, args.reps = 300.0, 1, 1
     skipped = [p for p in PEERS if not available(p)]
@@ -404,6 +529,7 @@ def main(argv=None) -> int:
         args.map_batches,
         args.metanet_horizon,
         args.dqn_envs,
+        args.unsim_batches,
     )
     plan = [key for key in plan if args.items is None or key[0] in args.items]
     machine = {**common.machine_info(), "peers": _peer_versions()}

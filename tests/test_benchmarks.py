@@ -27,6 +27,20 @@ def test_corridor_numpy_ctm_matches_trafficjax():
         np.testing.assert_allclose(numpy[name], measures[name][0], rtol=1e-4)
 
 
+def test_corridor_unsim_matches_trafficjax():
+    """UNsim's link transmission model of the corridor lands within 2 % of trafficjax's CTM."""
+    pytest.importorskip("unsim")
+    import trafficjax as tj
+    from trafficjax.scenario import parse_scenario
+
+    measures = tj.simulate(parse_scenario(corridor.scenario_dict(1)), seeds=1, horizon_s=600.0).measures
+    params, config = corridor.unsim_problem(1, horizon_s=600.0)
+    peer = corridor.unsim_measures(params, config)
+    assert config.tsize == 120 and measures["TTS"][0] > 10.0
+    for name in ("VEHARR", "TTS"):
+        assert float(peer[name]) == pytest.approx(measures[name][0], rel=0.02), name
+
+
 def test_bench_ctm_quick(tmp_path):
     out = tmp_path / "ctm.json"
     assert bench_ctm.main(["--quick", "--batches", "8", "--items", "engine", "engine-2dev", "--out", str(out)]) == 0
