@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 
-from trafficjax.errors import ConfigError, ScenarioError
+from trafficjax.errors import ConfigError, Interrupted, ScenarioError
 
 # Modules under trafficjax.commands, each with ``add_parser(subparsers)`` and ``run(args)``.
 COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "ablate", "reproduce"]
@@ -32,6 +32,11 @@ def main(argv: list[str] | None = None) -> int:
         message = str(exc).replace("\n", " ")
         print(f"trafficjax {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except Interrupted:
+        return Interrupted.exit_code  # the command saved its work and said how to continue
+    except KeyboardInterrupt:
+        print(f"trafficjax {args.command}: interrupted", file=sys.stderr)
+        return Interrupted.exit_code
 
 
 if __name__ == "__main__":

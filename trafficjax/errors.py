@@ -13,3 +13,9 @@ class ScenarioError(ValueError):
 
 class ConfigError(ValueError):
     """A run option (controller parameter, horizon, batch size, ...) is invalid."""
+
+
+class Interrupted(Exception):  # noqa: N818 - a signal, not a failure
+    """A run stopped by SIGINT/SIGTERM after saving its work; the CLI exits with status 130."""
+
+    exit_code = 130

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 def add_parser(sub):
     p = sub.add_parser("evaluate", help="evaluate a trained DQN checkpoint against no control")
-    p.add_argument("checkpoint", help="checkpoint directory (or its state.msgpack)")
+    p.add_argument("checkpoint", help="checkpoint directory (or its meta.json)")
     p.add_argument("--demand", default=None, help="demand pattern (default: the regime's evaluation pattern)")
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--compliance", type=float, default=1.0)

@@ -32,7 +32,9 @@ def add_parser(sub):
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="output directory (default: runs/<scenario>-<regime>)")
-    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
+    runs = p.add_mutually_exclusive_group()
+    runs.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    runs.add_argument("--force", action="store_true", help="delete the run in --out and start over")
     return p
 
 
@@ -53,7 +55,7 @@ def run(args) -> int:
         layer_norm=args.algorithm == "pqn",
     )
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-{args.regime}"
-    result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume)
+    result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume, force=args.force)
     last = result["history"][-1]
     print(f"trained {args.regime} on {args.scenario}: final mean return {last['episode_return']:.2f}; wrote {out}")
     return 0

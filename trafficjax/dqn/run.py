@@ -2,21 +2,46 @@
 
 Each episode is one jitted call (all parallel environments, every step and gradient update
 inside); between calls the host only logs, draws the progress bar and saves checkpoints.
+The run directory is locked and never overwritten by accident (``rundir``); SIGINT/SIGTERM
+finish the current episode, save a checkpoint and raise ``Interrupted``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import json
+import signal
+import sys
 import time
 from pathlib import Path
 
 import jax
 
-from trafficjax.dqn import checkpoint
+from trafficjax.dqn import checkpoint, rundir
 from trafficjax.dqn.config import DQNConfig
 from trafficjax.dqn.train import make_train
-from trafficjax.errors import ConfigError
+from trafficjax.errors import ConfigError, Interrupted
+from trafficjax.fileio import write_json
+
+
+@contextlib.contextmanager
+def deferred_signals(signals=(signal.SIGINT, signal.SIGTERM)):
+    """Within the block, the first SIGINT/SIGTERM only sets ``stop["signal"]`` (the loop checks it
+    between episodes); a second one aborts at once (KeyboardInterrupt). Yields ``stop``."""
+    stop: dict = {"signal": None}
+
+    def handler(signum, _frame):
+        if stop["signal"] is not None:
+            raise KeyboardInterrupt
+        stop["signal"] = signal.Signals(signum).name
+        print(f"\n{stop['signal']}: finishing the current episode, then saving (again to abort now)", file=sys.stderr)
+
+    previous = {s: signal.signal(s, handler) for s in signals}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def train_regime(
@@ -26,13 +51,24 @@ def train_regime(
     regime: str,
     seed: int = 0,
     resume: bool = False,
+    force: bool = False,
     progress: bool = True,
     checkpoint_every: int = 5,
 ) -> dict:
-    """Train ``config`` into ``out`` (checkpoint, meta.json with history, training_curve.png)."""
+    """Train ``config`` into ``out`` (checkpoint, meta.json with history, training_curve.png).
+
+    ``out`` must not hold a run unless ``resume`` (continue it) or ``force`` (start over); it is
+    locked against other writers meanwhile. Raises ``Interrupted`` after saving on SIGINT/SIGTERM.
+    """
+    with deferred_signals() as stop, rundir.locked(out) as out:
+        rundir.prepare(out, resume=resume, force=force)
+        options = dict(regime=regime, seed=seed, resume=resume, progress=progress, every=checkpoint_every)
+        return _train(config, out, stop, **options)
+
+
+def _train(config: DQNConfig, out: Path, stop: dict, *, regime, seed, resume, progress, every) -> dict:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    out = Path(out)
     trainer = make_train(config)
     fp = checkpoint.fingerprint(
         trainer.env.default_params().net, config.env.speeds_kmh, trainer.env.n_features, config.env.model
@@ -46,7 +82,12 @@ def train_regime(
             raise ConfigError(
                 f"{out}: --resume needs the checkpoint's settings (only --episodes may grow): {meta['config']}"
             )
-        state = checkpoint.load_state(out, state)
+        if meta["episode"] >= config.episodes:
+            raise ConfigError(
+                f"{out}: the run already has {meta['episode']} episodes, nothing to train for --episodes "
+                f"{config.episodes}; give --episodes above {meta['episode']} to continue it"
+            )
+        state = checkpoint.load_state(out, state, meta)
         history = meta["history"]
     run_episode = jax.jit(trainer.run_episode, donate_argnums=0)
     steps = trainer.steps_per_episode * config.num_envs
@@ -57,6 +98,7 @@ def train_regime(
         TextColumn("{task.fields[status]}"),
         TimeElapsedColumn(),
     ]
+    save = lambda: checkpoint.save(out, state, config, fingerprint=fp, regime=regime, history=history)  # noqa: E731
     with Progress(*columns, disable=not progress, transient=False) as bar:
         task = bar.add_task(f"train {regime}", total=config.episodes, completed=len(history), status="compiling…")
         for episode in range(len(history), config.episodes):
@@ -74,10 +116,15 @@ def train_regime(
                     f"VEHARR {log['vehicles_arrived']:.0f}  {log['env_steps_per_s']:,.0f} steps/s"
                 ),
             )
-            if (episode + 1) % checkpoint_every == 0 or episode + 1 == config.episodes:
-                checkpoint.save(out, state, config, fingerprint=fp, regime=regime, history=history)
+            if stop["signal"]:
+                save()
+                bar.stop()
+                print(f"interrupted at episode {len(history)} — continue with --resume", file=sys.stderr)
+                raise Interrupted(f"{out}: {stop['signal']} at episode {len(history)}, checkpoint saved")
+            if (episode + 1) % every == 0 or episode + 1 == config.episodes:
+                save()
     plot_training_curve(history, out / "training_curve.png", title=f"{regime} on {config.env.scenario}")
-    (out / "history.json").write_text(json.dumps(history, indent=1))
+    write_json(out / "history.json", history)
     return {"out": str(out), "history": history}
 
 

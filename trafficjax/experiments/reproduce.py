@@ -131,7 +131,8 @@ def _stage_train(out: Path, model: str, budget: Budget, progress: bool) -> dict:
                 learning_starts=min(config.learning_starts, envs),
             )
         start = time.perf_counter()
-        history = train_regime(config, out / name, regime=regime, progress=progress)["history"]
+        # reproduce recomputes its stages: an earlier run in out/name is replaced on purpose
+        history = train_regime(config, out / name, regime=regime, progress=progress, force=True)["history"]
         trained[name] = {
             "dir": str(out / name),
             "regime": regime,
