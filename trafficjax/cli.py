@@ -9,7 +9,7 @@ import sys
 from trafficjax.errors import ConfigError, Interrupted, ScenarioError
 
 # Modules under trafficjax.commands, each with ``add_parser(subparsers)`` and ``run(args)``.
-COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "ablate", "reproduce"]
+COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "ablate", "reproduce", "import_osm"]
 
 
 def build_parser() -> argparse.ArgumentParser:

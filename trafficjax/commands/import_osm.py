@@ -1,0 +1,64 @@
+"""``trafficjax import osm FILE``: a scenario from an OpenStreetMap extract (extra ``osm``, docs/osm.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from trafficjax.errors import ConfigError
+
+HEADINGS = {"N": 0, "NE": 45, "E": 90, "SE": 135, "S": 180, "SW": 225, "W": 270, "NW": 315}
+
+
+def add_parser(sub):
+    p = sub.add_parser("import", help="import a scenario from another format (osm)")
+    formats = p.add_subparsers(dest="format", required=True)
+    q = formats.add_parser("osm", help="freeways (motorway, trunk and ramps) from an .osm/.osm.pbf extract")
+    q.add_argument("file", type=Path, help="OpenStreetMap extract, .osm or .osm.pbf (read offline)")
+    q.add_argument("--out", type=Path, required=True, help="scenario YAML to write")
+    q.add_argument("--bbox", default=None, help="keep only W,S,E,N (degrees), e.g. 8.2,49.9,8.4,50.0")
+    q.add_argument("--ref", default=None, help="keep only the road with this ref, e.g. A60 (ramps joined to it)")
+    q.add_argument(
+        "--direction",
+        default="both",
+        help="both carriageways (default), or one: a compass heading N, NE, …, NW or degrees",
+    )
+    q.add_argument("--cell-length-m", type=float, default=200.0, help="cell length in m (default: 200)")
+    q.add_argument("--plot", type=Path, default=None, help="also draw the imported network here (PNG)")
+    return p
+
+
+def heading(text: str) -> float | None:
+    """--direction as a compass bearing in degrees, None for both carriageways."""
+    if text == "both":
+        return None
+    if text.upper() in HEADINGS:
+        return float(HEADINGS[text.upper()])
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0 <= value < 360:
+        raise ConfigError(f"--direction {text!r}: give both, a compass point {list(HEADINGS)} or degrees in [0, 360)")
+    return value
+
+
+def run(args) -> int:
+    try:
+        import osmium  # noqa: F401
+    except ImportError:
+        raise ConfigError("import osm needs pyosmium: pip install 'trafficjax[osm]'") from None
+    from trafficjax.osm import import_scenario
+
+    if args.cell_length_m <= 0:
+        raise ConfigError(f"--cell-length-m {args.cell_length_m}: give a length > 0 in metres")
+    result = import_scenario(
+        args.file,
+        args.out,
+        bbox=args.bbox,
+        ref=args.ref,
+        heading_deg=heading(args.direction),
+        cell_length_m=args.cell_length_m,
+        plot=args.plot,
+    )
+    print(result.summary())
+    return 0
