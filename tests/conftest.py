@@ -7,9 +7,14 @@ critical density is 18 veh/km/lane and the wave speed w = 1800 / (150 âˆ’ 18) â‰
 from __future__ import annotations
 
 import copy
+import os
 
 import jax
 import pytest
+
+# In-process CLI tests must not write compiled programs into the user's cache directory
+# (tests/test_compile_cache.py runs the CLI with its own directory in subprocesses).
+os.environ.setdefault("TRAFFICJAX_NO_COMPILE_CACHE", "1")
 
 FREE_KMH, CAPACITY_VPHPL, JAM_VPKMPL = 100.0, 1800.0, 150.0
 

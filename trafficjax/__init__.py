@@ -1,8 +1,10 @@
 """trafficjax: fast, batched freeway traffic models and controllers in JAX."""
 
+from trafficjax.compile_cache import enable_compile_cache
 from trafficjax.ctm import CTM
 from trafficjax.errors import ConfigError, ScenarioError
 from trafficjax.metanet import METANET
+from trafficjax.rollout import use_cpu_cores
 from trafficjax.scenario import Scenario, builtin_scenarios, load_scenario
 from trafficjax.simulate import SimulationResult, get_model, register_model, simulate
 
@@ -21,9 +23,11 @@ __all__ = [
     "ScenarioError",
     "SimulationResult",
     "builtin_scenarios",
+    "enable_compile_cache",
     "get_model",
     "load_scenario",
     "register_model",
     "simulate",
+    "use_cpu_cores",
 ]
 __version__ = "0.1.0"

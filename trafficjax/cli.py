@@ -6,6 +6,7 @@ import argparse
 import importlib
 import sys
 
+from trafficjax.compile_cache import enable_compile_cache
 from trafficjax.errors import ConfigError, Interrupted, ScenarioError
 
 # Modules under trafficjax.commands, each with ``add_parser(subparsers)`` and ``run(args)``.
@@ -14,6 +15,11 @@ COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "abl
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="trafficjax", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--no-compile-cache",
+        action="store_true",
+        help="do not read or write compiled programs on disk (also: TRAFFICJAX_NO_COMPILE_CACHE=1)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         module = importlib.import_module(f"trafficjax.commands.{name}")
@@ -26,6 +32,11 @@ def main(argv: list[str] | None = None) -> int:
 
     use_cpu_cores()  # one JAX CPU device per core: batched rollouts split over all of them
     args = build_parser().parse_args(argv)
+    if not args.no_compile_cache:
+        try:  # compiled rollouts from earlier runs are reused (docs/performance.md)
+            enable_compile_cache()
+        except ConfigError as exc:
+            print(f"trafficjax: warning: {exc}; running without it", file=sys.stderr)
     try:
         return args.run(args) or 0
     except (ScenarioError, ConfigError, FileNotFoundError, ValueError) as exc:
