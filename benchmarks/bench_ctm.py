@@ -13,7 +13,10 @@ rounds, and each item reports the median over all its timed calls. Items:
 - ``engine-2dev``: the same rollout in a process with two host devices
   (``XLA_FLAGS=--xla_force_host_platform_device_count=2``): ``batched_rollout`` splits the
   batch over them with ``shard_map``;
-- ``bare``: ``common.bare_kernel`` on a (cells, batch) array for the same number of steps.
+- ``bare``: ``common.bare_kernel`` on a (cells, batch) array for the same number of steps;
+- ``spread-on`` / ``spread-off``: the ``engine`` rollout with the stochastic capacities of
+  ``trafficjax.ctm.stochastic`` forced on (σ_Q 0.02, σ_ε 0.1) or off, for their cost
+  (``--items spread-on spread-off``).
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks import common  # noqa: E402
 
 SCENARIO = "mainz_a60"
-ITEMS = ("engine", "bare", "engine-2dev", "engine-vmap")
+ITEMS = ("engine", "bare", "engine-2dev", "engine-vmap", "spread-on", "spread-off")
+DEFAULT_ITEMS = ITEMS[:4]
 
 
 def _rollout(item: str, horizon_s: float):
@@ -54,6 +58,11 @@ def worker(item: str, batch: int, horizon_s: float, reps: int) -> dict:
         raise RuntimeError(f"{item} needs {devices} devices, found {jax.local_device_count()}")
     scenario = load_scenario(SCENARIO)
     net, demand = scenario.network, scenario.demand()
+    if item.startswith("spread-"):
+        import dataclasses
+
+        on = item == "spread-on"
+        net = net.replace(sim=dataclasses.replace(net.sim, stochastic_capacity=on), capacity_cv=0.02, drop_cv=0.1)
     cells, steps = net.topo.n_cells, n_steps(net, horizon_s)
     if item == "bare":
         fn, args = common.bare_kernel(cells, batch, steps)
@@ -165,7 +174,7 @@ def table(rows: list[dict]) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
-    parser.add_argument("--items", nargs="+", choices=ITEMS, default=list(ITEMS))
+    parser.add_argument("--items", nargs="+", choices=ITEMS, default=list(DEFAULT_ITEMS))
     parser.add_argument("--rounds", type=int, default=2, help="processes per item, in alternating order")
     parser.add_argument("--reps", type=int, default=5, help="timed calls per process (at least)")
     parser.add_argument("--horizon", type=float, default=2500.0, help="episode length (s)")
@@ -192,6 +201,10 @@ def main(argv=None) -> int:
     }
     common.write_json(args.out, payload)
     print(table(rows))
+    for r in rows:
+        if r["item"].startswith("spread-"):
+            rate, per_cpu = r["episodes_per_s"], r["episodes_per_cpu_s"]
+            print(f"{r['item']:10s} B={r['batch']:<5d} {rate:10.1f} episodes/s, {per_cpu:10.1f} episodes per CPU-s")
     print(f"wrote {args.out}")
     return 0
 

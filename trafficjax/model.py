@@ -16,6 +16,9 @@ class StepInputs:
     speed_limit_kmh: jax.Array  # (C,) limit per cell (inf = none), before compliance blending
     green: jax.Array  # (R,) ramp-signal green share this step, in [0, 1]
     arrivals_veh: jax.Array  # (O,) vehicles joining each origin queue this step
+    # The episode's stochastic supply (``ctm.stochastic``), None when off; the CTM reads them.
+    capacity_factor: jax.Array | None = None  # (C,) scales each cell's capacity and jam density
+    drop_epsilon: jax.Array | None = None  # () the episode's capacity-drop size
 
 
 @struct.dataclass

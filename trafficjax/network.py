@@ -87,6 +87,7 @@ class SimSettings:
     horizon_s: float
     vehicle_length_m: float
     stop_speed_kmh: float
+    stochastic_capacity: bool = False  # draw per-episode capacities (ctm.stochastic)
 
     @property
     def steps_per_interval(self) -> int:
@@ -113,6 +114,8 @@ class Network:
     follow_up_s: jax.Array  # ()
     min_headway_s: jax.Array  # ()
     compliance: jax.Array  # () share of drivers obeying speed limits
+    capacity_cv: jax.Array  # () σ of the per-episode, per-link log capacity factor (ctm.stochastic)
+    drop_cv: jax.Array  # () σ of the per-episode log capacity-drop size
     topo: Topology = struct.field(pytree_node=False)
     sim: SimSettings = struct.field(pytree_node=False)
     model_params: Any = None  # model-specific parameter pytree (e.g. METANET's), None for CTM

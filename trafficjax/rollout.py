@@ -22,6 +22,7 @@ from flax import struct
 
 from trafficjax import metrics
 from trafficjax.control.base import Controller, cell_speed_limits, green_share
+from trafficjax.ctm.stochastic import episode_factors
 from trafficjax.errors import ConfigError
 from trafficjax.model import Model, StepInputs
 from trafficjax.network import Demand, Network
@@ -138,13 +139,20 @@ def run_interval(
     new_vehicles = interval_arrivals(demand, knots_vph, k_arrivals, j * steps, steps, dt_s)
     step = model.step if model.batch_last else _over_trailing(model.step, batch, (None, -1, -1))
     lane_km = _trailing(net.length_km * net.lanes, batch)
+    capacity_factor, drop_epsilon = episode_factors(net, k_arrivals)  # fixed per episode; None when off
 
     def substep(carry, xs):
         state, sums, stats = carry
         i, new = xs
         k = j * steps + i
         t_s = k * dt_s
-        inputs = StepInputs(speed_limit_kmh=limits, green=green_share(control, t_s, dt_s), arrivals_veh=new)
+        inputs = StepInputs(
+            speed_limit_kmh=limits,
+            green=green_share(control, t_s, dt_s),
+            arrivals_veh=new,
+            capacity_factor=capacity_factor,
+            drop_epsilon=drop_epsilon,
+        )
         next_state, flows = step(net, state, inputs)
         next_sums = sums.add(net, state.vehicles, state.queue_veh, flows, new)
         next_stats = stats.add(net, state.vehicles, flows, new)

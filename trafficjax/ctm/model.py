@@ -129,6 +129,9 @@ def step(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTMState, S
     col = functools.partial(_trailing, n=len(batch))  # (C,) or (N, K) parameters against batch axes
     dt_h = net.sim.dt_s / 3600.0
     lanes, wave, jam = col(net.lanes), col(net.wave_speed_kmh), col(net.jam_density_vpkmpl)
+    if inputs.capacity_factor is not None:  # stochastic CTM: f·Q and f·ρ_J (Sumalee et al. 2011)
+        jam = jam * inputs.capacity_factor
+    drop_epsilon = net.drop_epsilon if inputs.drop_epsilon is None else inputs.drop_epsilon
     rho = jnp.maximum(density(net, state.vehicles), 0.0)
     limit = jnp.minimum(inputs.speed_limit_kmh, col(net.posted_limit_kmh))
     speed = fd.effective_speed(col(net.free_speed_kmh), limit, net.compliance)
@@ -153,7 +156,7 @@ def step(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTMState, S
             out_capacity,
             rho[bd.major_cell],
             (capacity / speed)[bd.major_cell],
-            net.drop_epsilon,
+            drop_epsilon,
             net.drop_band_vpkmpl,
         )
         node_supply = jnp.where(col(topo.node_drop), dropped, node_supply)

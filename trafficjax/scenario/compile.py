@@ -369,6 +369,7 @@ def compile_network(
         horizon_s=sim.horizon_s,
         vehicle_length_m=sim.vehicle_length_m,
         stop_speed_kmh=sim.stop_speed_kmh,
+        stochastic_capacity=spec.stochastic_capacity.enabled,
     )
     gap, drop = spec.merge.gap_acceptance, spec.merge.capacity_drop
     f32 = lambda x: jnp.asarray(x, jnp.float32)  # noqa: E731
@@ -389,6 +390,8 @@ def compile_network(
         follow_up_s=f32(gap.follow_up_s),
         min_headway_s=f32(gap.min_headway_s),
         compliance=f32(1.0),
+        capacity_cv=f32(spec.stochastic_capacity.capacity_cv),
+        drop_cv=f32(spec.stochastic_capacity.drop_cv),
         topo=topo,
         sim=settings,
     )

@@ -137,6 +137,15 @@ class MergeSpec(Strict):
     capacity_drop: CapacityDropSpec = CapacityDropSpec()
 
 
+class StochasticCapacitySpec(Strict):
+    """Per-episode random capacities and capacity drop (stochastic CTM, Sumalee et al. 2011), so
+    seeds differ as in a microsimulation; see ``trafficjax.ctm.stochastic``."""
+
+    enabled: bool = False
+    capacity_cv: float = Field(0.0, ge=0, le=0.5)  # σ of each link's log capacity factor
+    drop_cv: float = Field(0.0, ge=0, le=1.0)  # σ of the episode's log capacity-drop size
+
+
 class SuperSegmentSpec(Strict):
     """A named group of links on which a controller sets one speed limit."""
 
@@ -195,6 +204,7 @@ class ScenarioSpec(Strict):
     origins: list[OriginSpec] = Field(min_length=1)
     destinations: list[DestinationSpec] = Field(min_length=1)
     merge: MergeSpec = MergeSpec()
+    stochastic_capacity: StochasticCapacitySpec = StochasticCapacitySpec()
     signals: list[str] = []  # links whose downstream end has a ramp signal
     super_segments: Literal["auto"] | list[SuperSegmentSpec] = "auto"
     super_segment_target_m: Positive = 2500.0  # for super_segments: auto
