@@ -140,13 +140,16 @@ def run_worker(script: Path, args: list[str], env: dict[str, str] | None = None,
 
 def emit(result: dict) -> None:
     """Worker side of ``run_worker``: add peak RSS and load, print one JSON line."""
+    from trafficjax import fileio  # strict JSON: an undefined number is null
+
     result = {**result, "peak_rss_mb": peak_rss_mb(), "load_average": load_average()}
-    print(json.dumps(result), flush=True)
+    print(fileio.dumps(result, indent=None), flush=True)
 
 
 def write_json(path: Path, payload: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(payload, indent=2) + "\n")
+    from trafficjax import fileio
+
+    fileio.write_json(path, payload, indent=2)
 
 
 def markdown_table(headers: list[str], rows: list[list[Any]]) -> str:

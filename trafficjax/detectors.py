@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 from importlib import resources
 from pathlib import Path
 
@@ -29,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from trafficjax.errors import ConfigError
+from trafficjax.fileio import read_text
 from trafficjax.network import Network
 
 REQUIRED = ("time_s", "location_m", "flow_vph")
@@ -76,7 +78,7 @@ def read_csv(path: str | Path) -> DetectorRecord:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such detector CSV file")
-    with path.open(newline="") as fh:
+    with io.StringIO(read_text(path, max_bytes=2**31), newline="") as fh:  # UTF-8, a byte-order mark dropped
         reader = csv.DictReader(fh)
         header = [h.strip() for h in reader.fieldnames or []]
         missing = [c for c in REQUIRED if c not in header]
@@ -115,6 +117,13 @@ def read_csv(path: str | Path) -> DetectorRecord:
         lanes=lanes,
         run=arrays.get("run", np.zeros(n)).astype(np.int64),
     )
+
+
+def duplicate_rows(record: DetectorRecord) -> int:
+    """Rows that repeat the (run, time_s, location_m) of an earlier row: a detector reads once per
+    interval, so these are duplicated readings (they would weigh twice in a fit)."""
+    keys = np.stack([record.run, record.time_s, record.location_m], axis=1)
+    return len(keys) - len(np.unique(keys, axis=0))
 
 
 def write_csv(record: DetectorRecord, path: str | Path) -> Path:

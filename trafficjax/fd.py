@@ -181,8 +181,17 @@ def _check_points(density, observed, target, n_params) -> tuple[np.ndarray, np.n
         raise ConfigError("density and observations must be finite numbers (drop empty detector intervals)")
     if np.any(rho < 0):
         raise ConfigError("densities must be non-negative veh/km/lane")
-    if rho.size <= n_params or np.count_nonzero(rho > 0) < n_params:
-        raise ConfigError(f"need more than {n_params} points with positive density to fit, got {rho.size}")
+    distinct = len(np.unique(np.stack([rho, y], axis=1), axis=0)) if rho.size else 0
+    if distinct <= n_params or np.count_nonzero(rho > 0) < n_params:
+        raise ConfigError(
+            f"need more than {n_params} distinct points with positive density to fit, got {distinct} "
+            f"(of {rho.size} points)"
+        )
+    if np.ptp(rho) <= 1e-6 * np.abs(rho).max():
+        raise ConfigError(
+            f"every point has density {rho[0]:.4g} veh/km/lane: with no spread in density a fundamental "
+            "diagram cannot be fitted; give readings from free flow to congestion"
+        )
     return rho, y
 
 

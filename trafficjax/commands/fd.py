@@ -7,7 +7,7 @@ with neither, from the detector record shipped with trafficjax.
 
 from __future__ import annotations
 
-import json
+import sys
 from pathlib import Path
 
 
@@ -49,6 +49,7 @@ def run(args) -> int:
 
     from trafficjax import detectors, fd
     from trafficjax.errors import ConfigError
+    from trafficjax.fileio import write_json
     from trafficjax.plots import fundamental_diagram
 
     if args.simulate:
@@ -60,6 +61,12 @@ def run(args) -> int:
         path = args.csv or detectors.shipped_record_path()
         record = detectors.read_csv(path)
         source = str(path)
+        if repeated := detectors.duplicate_rows(record):
+            print(
+                f"warning: {path}: {repeated} of {record.time_s.size} rows repeat the run, time_s and location_m "
+                "of an earlier row (duplicated readings weigh twice in the fits)",
+                file=sys.stderr,
+            )
     families = args.families.split(",") if args.families else list(fd.FAMILIES)
     unknown = [f for f in families if f not in fd.FAMILIES]
     if unknown:
@@ -80,7 +87,7 @@ def run(args) -> int:
             "points": int(keep.sum()),
             "fits": [f.to_json() for f in fits],
         }
-        args.json.write_text(json.dumps(payload, indent=2))
+        write_json(args.json, payload, indent=2)
         print(f"wrote {args.json}")
     if args.plot:
         fundamental_diagram(rho, q, fits, args.plot, title=f"fundamental diagram · {source}")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 
@@ -23,6 +22,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from trafficjax import get_model, load_scenario, simulate
+    from trafficjax.fileio import write_json
     from trafficjax.plots import space_time_density
 
     scenario = load_scenario(args.scenario)
@@ -40,7 +40,7 @@ def run(args) -> int:
     print(result.table())
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result.to_json(), indent=2))
+        write_json(args.json, result.to_json(), indent=2)
         print(f"wrote {args.json}")
     if args.plot:
         title = f"{result.scenario} · {result.controller} · demand {result.demand} (seed 0)"

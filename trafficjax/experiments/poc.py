@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 from pathlib import Path
 
 import jax
@@ -27,6 +26,7 @@ import numpy as np
 
 from trafficjax.control.registry import make_controller
 from trafficjax.errors import ConfigError
+from trafficjax.fileio import write_json
 from trafficjax.network import Demand, Topology
 from trafficjax.rollout import make_episode, n_steps, seed_keys
 from trafficjax.scenario.load import load_scenario
@@ -239,5 +239,5 @@ def write_poc(result: PocResult, out_dir: str | Path) -> list[Path]:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    (out / "poc.json").write_text(json.dumps(result.to_json(), indent=2))
+    write_json(out / "poc.json", result.to_json(), indent=2)
     return [out / "poc.csv", out / "poc.json", plot_poc(result, out / "poc.png")]

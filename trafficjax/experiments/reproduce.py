@@ -9,7 +9,6 @@ and ``REPORT.md``, whose every number is read from the JSON files this run wrote
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 
 from trafficjax.dqn.config import REGIMES, regime_config
 from trafficjax.errors import ConfigError
+from trafficjax.fileio import write_json
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +78,7 @@ def _stage_fd(out: Path, model: str) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     figure = fundamental_diagram(rho, q, fits, out / "fd.png", title=f"single_segment · {model} · detector points")
     payload = {"points": int(rho.size), "fits": [f.to_json() for f in fits], "figure": str(figure)}
-    (out / "fd.json").write_text(json.dumps(payload, indent=1))
+    write_json(out / "fd.json", payload)
     return payload
 
 
@@ -99,7 +99,7 @@ def _stage_poc(out: Path, model: str, budget: Budget) -> dict:
             for name, by in result.values.items()
         },
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -148,7 +148,7 @@ def _stage_train(out: Path, model: str, budget: Budget, progress: bool) -> dict:
             "demand": config.env.demand,
             "horizon_s": config.env.horizon_s,
         }
-    (out / "summary.json").write_text(json.dumps(trained, indent=1))
+    write_json(out / "summary.json", trained)
     return trained
 
 
@@ -172,7 +172,7 @@ def _stage_table1(out: Path, model: str, budget: Budget, policies: dict[str, str
         "change_vs_no_control_pct": changes,
         "controllers": list(comparison.results),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -194,7 +194,7 @@ def _stage_transfer(out: Path, model: str, budget: Budget, policies: dict[str, s
         "demand": demand,
         "change_vs_no_control_pct": {m: comparison.relative_change(m) for m in ("VEHARR", "DELAYAVG", "TTS")},
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -219,7 +219,7 @@ def _stage_ablation(out: Path, model: str, budget: Budget, policy: str) -> dict:
         }
         for col in table.columns[1:]
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -267,7 +267,7 @@ def reproduce(out: str | Path = "results", budget: str = "default", model: str =
         "6/6 Table 2: SRC under partial compliance",
         lambda: _stage_ablation(out / "ablation", model, b, policies["src"]),
     )
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_json(out / "summary.json", summary)
     report = write_report(out, summary)
     console.print(f"[bold green]wrote {report}")
     return summary

@@ -9,10 +9,10 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
-import json
 
 import numpy as np
 
+from trafficjax.fileio import write_json
 from trafficjax.metrics import MEASURES
 
 GROUP_ORDER = ("throughput", "flow smoothness", "delay", "congestion", "emissions")
@@ -94,5 +94,5 @@ class Table:
         paths = {"markdown": out / f"{stem}.md", "csv": out / f"{stem}.csv", "json": out / f"{stem}.json"}
         paths["markdown"].write_text((f"### {self.title}\n\n" if self.title else "") + self.to_markdown() + "\n")
         paths["csv"].write_text(self.to_csv())
-        paths["json"].write_text(json.dumps(self.to_json(), indent=1))
+        write_json(paths["json"], self.to_json())
         return {k: str(v) for k, v in paths.items()}

@@ -8,10 +8,10 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-import yaml
 from pydantic import ValidationError
 
 from trafficjax.errors import ScenarioError
+from trafficjax.fileio import FileFormatError, parse_yaml, read_text
 from trafficjax.network import Demand, Network
 from trafficjax.scenario.compile import compile_demand, compile_network
 from trafficjax.scenario.spec import ScenarioSpec
@@ -103,9 +103,13 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(
             f"unknown scenario {str(name_or_path)!r}: give a built-in name {builtin_scenarios()} or a .yaml/.toml path"
         )
-    text = path.read_text()
     try:
-        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else yaml.safe_load(text)
-    except (yaml.YAMLError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(f"not valid {path.suffix[1:].upper()}: {exc}", source=source) from None
+        text = read_text(path)
+        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else parse_yaml(text, source)
+    except FileFormatError as exc:
+        raise ScenarioError(str(exc)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"not valid TOML: {exc}", source=source) from None
+    except RecursionError:
+        raise ScenarioError("nested too deeply", source=source) from None
     return parse_scenario(data, source)
