@@ -201,8 +201,7 @@ def _train(out: Path, *args: str) -> subprocess.Popen:
         **os.environ,
         "PYTHONPATH": str(ROOT),
         "XLA_FLAGS": "--xla_force_host_platform_device_count=1",
-        "JAX_COMPILATION_CACHE_DIR": str(out.parent / "jax-cache"),  # compile once for the three runs
-        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        "TRAFFICJAX_CACHE_DIR": str(out.parent / "xla-cache"),  # compile once for the three runs
     }
     return subprocess.Popen(
         [*command, "--out", str(out), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
