@@ -26,6 +26,8 @@ Items, each in its own process, in alternating order over ``--rounds``, medians 
    transmission model), one jitted episode at batch 1 and ``jax.vmap``-ped over the batch
    otherwise; ``unsim-grad`` and ``trafficjax-grad``: the gradient (with the value) of TTS with
    respect to a scale on all demand, one jitted ``jax.value_and_grad`` call per episode.
+8. ``sumo-raw`` / ``sumo-loop`` / ``sumo-ctm``: SUMO through libsumo (alone, and in trafficjax's
+   closed loop) against trafficjax's CTM on the same exported scenario (``bench_sumo.py``).
 
 Every simulator reports its measures (vehicles arrived and TTS on the corridor, TTS on
 ``hegyi2005``), so readers see the same traffic was simulated; ratios (trafficjax / peer) are
@@ -46,12 +48,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import common, corridor  # noqa: E402
 
-PEERS = {"uxsim": ("uxsim",), "sym-metanet": ("sym_metanet", "casadi"), "unsim": ("unsim",)}  # peer -> modules
+# peer -> modules it needs
+PEERS = {
+    "uxsim": ("uxsim",),
+    "sym-metanet": ("sym_metanet", "casadi"),
+    "unsim": ("unsim",),
+    "sumo": ("libsumo", "sumolib", "sumo"),
+}
 SYM_METANET = ("sym-metanet-loop", "sym-metanet-mapaccum", "sym-metanet-map")
 CORRIDOR_ITEMS = ("trafficjax", "uxsim", "uxsim-cpp", "unsim", "numpy", "bare", "scaling")
 GRADIENT_ITEMS = ("trafficjax-grad", "unsim-grad")
 METANET_ITEMS = ("metanet", *SYM_METANET)
-ITEMS = (*CORRIDOR_ITEMS, *GRADIENT_ITEMS, *METANET_ITEMS, "dqn")
+SUMO_ITEMS = ("sumo-raw", "sumo-loop", "sumo-ctm")
+ITEMS = (*CORRIDOR_ITEMS, *GRADIENT_ITEMS, *METANET_ITEMS, "dqn", *SUMO_ITEMS)
 TARGETS = {"uxsim-cpp": 150.0, "sym-metanet-mapaccum": 30.0}  # issue 8: trafficjax at batch >= 1024 / peer
 UNSIM_TARGETS = {1: 2.0, 1024: 10.0, "grad": 2.0}  # issue 17: trafficjax / UNsim at these batches, gradient
 TTS_TOLERANCE = 0.02  # issue 17: trafficjax's corridor TTS within 2 % of UNsim's
@@ -210,6 +219,10 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
         out.update(times_s=[result["episode_s"]], measures={})
         out["control_steps_per_episode"] = result["control_steps_per_s"] * result["episode_s"]
         out["gradient_steps_per_episode"] = result["gradient_steps_per_s"] * result["episode_s"]
+    elif item in SUMO_ITEMS:
+        from benchmarks import bench_sumo
+
+        out.update(bench_sumo.measure(item, batch, reps), horizon_s=None)
     elif item in ("uxsim", "uxsim-cpp"):
         result = {}
 
@@ -247,6 +260,7 @@ def plan_items(
     metanet_horizon_s,
     dqn_envs,
     unsim_batches=(),
+    sumo_batches=(1, 1024),
 ) -> list[tuple]:
     """(item, batch, scale, horizon) for every measurement; peers missing here are skipped."""
     plan = [("trafficjax", b, 1, horizon_s) for b in batches]
@@ -263,6 +277,8 @@ def plan_items(
         plan += [(p, 1, 1, metanet_horizon_s) for p in ("sym-metanet-loop", "sym-metanet-mapaccum")]
         plan += [("sym-metanet-map", b, 1, metanet_horizon_s) for b in map_batches]
     plan += [("dqn", n, 1, 0.0) for n in dqn_envs]
+    if available("sumo"):
+        plan += [("sumo-raw", 1, 1, 0.0), ("sumo-loop", 1, 1, 0.0)] + [("sumo-ctm", b, 1, 0.0) for b in sumo_batches]
     return plan
 
 
@@ -337,6 +353,9 @@ def ratios(rows: list[dict]) -> list[dict]:
             out.append({"pair": f"trafficjax / {peer['item']} B={peer['batch']}", "ratio": t[key] / peer[key]})
         elif peer["item"] in ("sym-metanet-loop", "sym-metanet-mapaccum"):
             out += [_pair(t, peer, f"trafficjax METANET B={b} / {peer['item']}") for b, t in sorted(metanet.items())]
+        elif peer["item"] in ("sumo-raw", "sumo-loop"):
+            ctm = sorted((r for r in rows if r["item"] == "sumo-ctm"), key=lambda r: r["batch"])
+            out += [_pair(t, peer, f"trafficjax CTM B={t['batch']} / {peer['item']} ({t['scenario']})") for t in ctm]
         elif peer["item"] == "sym-metanet-map" and peer["batch"] in metanet:
             b = peer["batch"]
             out.append(_pair(metanet[b], peer, f"trafficjax METANET B={b} / sym-metanet-map B={b}"))
@@ -361,7 +380,7 @@ def _corridor_table(rows: list[dict]) -> str:
                 r["item"] + ("" if r.get("scale", 1) == 1 else f" ×{r['scale']}"),
                 r["batch"],
                 r.get("cells", "–"),
-                f"{r['horizon_s']:g}",
+                f"{r['horizon_s']:g}" if r.get("horizon_s") else "scenario's",
                 _cell(r, "episodes_per_s", ",.1f"),
                 _cell(r, "cell_updates_per_s", ".3g"),
                 _cell(r, "compile_s", ".1f"),
@@ -456,6 +475,7 @@ def markdown(payload: dict) -> str:
         ("Corridor: gradient of TTS with respect to a demand scale (batch 1)", GRADIENT_ITEMS, _gradient_table),
         ("METANET on hegyi2005 (no control)", METANET_ITEMS, _metanet_table),
         ("DQN training (bench_dqn.measure)", ("dqn",), _dqn_table),
+        ("SUMO (libsumo) and trafficjax CTM on the exported merge_2to1 (no control)", SUMO_ITEMS, _corridor_table),
     ]
     for title, items, table in sections:
         selected = [r for r in rows if r["item"] in items]
@@ -501,6 +521,7 @@ def main(argv=None) -> int:
     parser.add_argument("--metanet-horizon", type=float, default=9000.0, help="hegyi2005 horizon (s)")
     parser.add_argument("--dqn-envs", type=int, nargs="+", default=[64, 1024, 4096])
     parser.add_argument("--dqn-updates", type=int, default=1, help="gradient steps per decision")
+    parser.add_argument("--sumo-batches", type=int, nargs="+", default=[1, 1024], help="sumo-ctm batch sizes")
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--reps", type=int, default=3)
     parser.add_argument("--out", type=Path, default=common.RESULTS_DIR / "peers.json")
@@ -517,7 +538,7 @@ def main(argv=None) -> int:
         args.batches, args.numpy_batches, args.scales, args.scaling_batch = [4], [4], [1, 2], 4
         args.unsim_batches = [4]
         args.metanet_batches, args.map_batches, args.metanet_horizon, args.dqn_envs = [4], [4], 600.0, [4]
-        args.horizon, args.rounds, args.reps = 300.0, 1, 1
+        args.horizon, args.rounds, args.reps, args.sumo_batches = 300.0, 1, 1, [4]
     skipped = [p for p in PEERS if not available(p)]
     plan = plan_items(
         args.batches,
@@ -530,6 +551,7 @@ def main(argv=None) -> int:
         args.metanet_horizon,
         args.dqn_envs,
         args.unsim_batches,
+        args.sumo_batches,
     )
     plan = [key for key in plan if args.items is None or key[0] in args.items]
     machine = {**common.machine_info(), "peers": _peer_versions()}

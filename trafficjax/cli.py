@@ -10,7 +10,7 @@ from trafficjax.compile_cache import enable_compile_cache
 from trafficjax.errors import ConfigError, Interrupted, ScenarioError
 
 # Modules under trafficjax.commands, each with ``add_parser(subparsers)`` and ``run(args)``.
-COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "ablate", "reproduce", "import_osm"]
+COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "ablate", "reproduce", "import_osm", "sumo"]
 
 
 def build_parser() -> argparse.ArgumentParser:

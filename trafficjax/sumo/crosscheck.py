@@ -1,0 +1,150 @@
+"""Cross-check: every controller in CTM, METANET and SUMO on the same demand, side by side.
+
+Episode i of every model uses trafficjax's key fold_in(key(seed), i), so SUMO is offered the
+demand sample CTM and METANET see (``sumo.demand``). The table gives each measure's paired change
+against no control per model; Kendall's τ-b compares the controllers' order on VEHARR and TTS
+between each macroscopic model and SUMO.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from trafficjax.experiments.compare import compare, resolve_controllers
+from trafficjax.experiments.table import Table
+from trafficjax.metrics import MEASURES
+from trafficjax.scenario.load import load_scenario
+from trafficjax.sumo.demand import DriverModel
+from trafficjax.sumo.loop import run_episode
+
+RANKED = ("VEHARR", "TTS")
+MACRO_MODELS = ("ctm", "metanet")
+
+
+def kendall_tau(x, y) -> float:
+    """Kendall's τ-b of two equally long sequences (ties counted as in Kendall 1945); nan if constant."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    i, j = np.triu_indices(len(x), k=1)
+    dx, dy = np.sign(x[i] - x[j]), np.sign(y[i] - y[j])
+    concordant = float(np.sum(dx * dy))
+    norm = np.sqrt(float(np.sum(dx != 0)) * float(np.sum(dy != 0)))
+    return concordant / norm if norm > 0 else float("nan")
+
+
+def relative_change(values: dict[str, dict[str, np.ndarray]], measure: str) -> dict[str, float]:
+    """Mean over seeds of the paired % change against no control, per controller."""
+    base = values["no-control"][measure]
+    return {c: float(np.mean(100.0 * (v[measure] - base) / np.where(base == 0, 1.0, base))) for c, v in values.items()}
+
+
+def sumo_values(scenario, chosen: dict[str, str], seeds: int, workdir: Path, progress=None, **kwargs) -> dict:
+    """Per-seed SUMO measures ``values[label][measure]`` (arrays over seeds) and the wall time."""
+    values, wall = {}, 0.0
+    for label, spec in chosen.items():
+        runs = []
+        for i in range(seeds):
+            if progress:
+                progress(f"sumo {label} episode {i}")
+            run = run_episode(scenario, spec, workdir / label.replace(":", "_") / str(i), episode=i, **kwargs)
+            runs.append(run.measures)
+            wall += run.wall_s
+        values[label] = {m: np.array([r[m] for r in runs]) for m in runs[0]}
+    return values, wall
+
+
+def crosscheck(
+    scenario,
+    controllers: str | list[str] = "all",
+    *,
+    seeds: int = 5,
+    out: str | Path = "results/sumo",
+    demand: str | None = None,
+    horizon_s: float | None = None,
+    driver: DriverModel = DriverModel(),  # noqa: B008 - frozen dataclass
+    progress=None,
+) -> dict:
+    """Run every controller in CTM, METANET and SUMO; write crosscheck.{json,md} and a figure."""
+    sc = load_scenario(scenario)
+    out = Path(out)
+    chosen = resolve_controllers(controllers)
+    pattern = demand or sc.spec.demand.default
+    values = {}
+    for model in MACRO_MODELS:
+        comp = compare(sc, controllers, model=model, seeds=seeds, demand=pattern, horizon_s=horizon_s)
+        values[model] = {label: comp.results[label].measures for label in chosen}
+    values["sumo"], sumo_wall = sumo_values(
+        sc, chosen, seeds, out / "runs", progress, demand=pattern, horizon_s=horizon_s, driver=driver
+    )
+    labels = list(chosen)
+    change = {m: {model: relative_change(values[model], m) for model in values} for m in MEASURES}
+    tau = {
+        f"{model}-sumo": {
+            m: kendall_tau([values[model][c][m].mean() for c in labels], [values["sumo"][c][m].mean() for c in labels])
+            for m in RANKED
+        }
+        for model in MACRO_MODELS
+    }
+    report = {
+        "scenario": sc.name,
+        "demand": pattern,
+        "seeds": seeds,
+        "horizon_s": horizon_s or sc.spec.simulation.horizon_s,
+        "controllers": labels,
+        "driver": driver.resolved(sc).__dict__,
+        "kendall_tau": tau,
+        "change_pct": change,
+        "sumo_wall_s": sumo_wall,
+        "tables": {model: Table(labels, values[model], f"{sc.name} · {model}").to_json() for model in values},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "crosscheck.json").write_text(json.dumps(report, indent=1))
+    (out / "crosscheck.md").write_text(to_markdown(report))
+    plot_changes(report, out / "crosscheck.png")
+    return report
+
+
+def to_markdown(report: dict) -> str:
+    """Change against no control per measure and model, then Kendall's τ."""
+    labels = [c for c in report["controllers"] if c != "no-control"]
+    models = list(report["tables"])
+    head = (
+        f"### {report['scenario']} · demand {report['demand']} · {report['seeds']} seeds: % change against no control"
+    )
+    cols = [f"{c} ({m})" for c in labels for m in models]
+    lines = [head, "", "| measure | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for measure in MEASURES:
+        row = [f"{report['change_pct'][measure][m][c]:+.1f}" for c in labels for m in models]
+        lines.append(f"| {measure} | " + " | ".join(row) + " |")
+    lines += ["", "| Kendall τ-b | " + " | ".join(RANKED) + " |", "|---|" + "---|" * len(RANKED)]
+    for pair, taus in report["kendall_tau"].items():
+        lines.append(f"| {pair} | " + " | ".join(f"{taus[m]:.2f}" for m in RANKED) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_changes(report: dict, path: Path) -> Path:
+    """Grouped bars: % change against no control on VEHARR and TTS per controller and model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [c for c in report["controllers"] if c != "no-control"]
+    models = list(report["tables"])
+    fig, axes = plt.subplots(1, len(RANKED), figsize=(5 + 0.6 * len(labels), 4), squeeze=False)
+    width = 0.8 / len(models)
+    for ax, measure in zip(axes[0], RANKED, strict=True):
+        for k, model in enumerate(models):
+            vals = [report["change_pct"][measure][model][c] for c in labels]
+            ax.bar(np.arange(len(labels)) + (k - (len(models) - 1) / 2) * width, vals, width, label=model)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(labels)), labels, rotation=45, ha="right")
+        ax.set_ylabel(f"{measure}: % change vs no control")
+        ax.legend()
+    fig.suptitle(f"{report['scenario']}: controllers in CTM, METANET and SUMO")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,131 @@
+"""The scenario's demand for one episode as SUMO flows, and the driver model that carries it.
+
+Arrivals are trafficjax's own: the episode key of ``rollout.seed_keys`` is split as in
+``rollout.make_episode``, the knots drawn with ``Demand.sample`` and the per-step arrivals taken
+from ``rollout.interval_arrivals`` (the fluid rate, or the same Poisson draws). They are cut into
+one ``<flow>`` per origin and control interval whose ``number`` is the rounded cumulative count,
+so SUMO is offered the vehicles the macroscopic models see, within one vehicle per interval.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from trafficjax.errors import ConfigError
+from trafficjax.rollout import interval_arrivals, n_steps, seed_keys
+from trafficjax.scenario.load import Scenario
+
+
+@dataclasses.dataclass(frozen=True)
+class DriverModel:
+    """SUMO vehicle-type parameters that move the exported network's capacity and jam density.
+
+    Defaults: Krauss car following; ``tau_s = None`` derives the desired headway from the FD of
+    the link with the lowest per-lane capacity, τ = 1/Q − ℓ/v_f (the Krauss equilibrium headway
+    τ + ℓ/v equals 1/Q at free speed); ``length_m = None`` sets length + minGap = ℓ = 1000/ρ_J of
+    that link, so a standing queue has the scenario's jam density. ``sigma`` is Krauss's dawdling
+    (SUMO's default 0.5 lowers capacity; 0 is the deterministic model), ``speed_dev`` the spread
+    of desired speeds (SUMO's default 0.1 lowers the measured discharge by 10–20 % on mainz_a60:
+    faster vehicles' lane changes open gaps; docs/sumo.md).
+    """
+
+    car_follow_model: str = "Krauss"
+    tau_s: float | None = None
+    min_gap_m: float = 2.5
+    length_m: float | None = None
+    sigma: float = 0.0
+    accel_mps2: float = 2.6
+    decel_mps2: float = 4.5
+    speed_dev: float = 0.0
+
+    def resolved(self, scenario: Scenario) -> DriverModel:
+        """Fill ``tau_s`` and ``length_m`` from the scenario's FD (see the class docstring)."""
+        net = scenario.network
+        cap = np.asarray(net.capacity_vphpl)
+        c = int(np.argmin(cap))
+        spacing_m = 1000.0 / float(net.jam_density_vpkmpl[c])
+        length = self.length_m if self.length_m is not None else spacing_m - self.min_gap_m
+        if length <= 0:
+            raise ConfigError(f"length_m={length:.2f}: min_gap_m={self.min_gap_m} leaves no vehicle length")
+        v_f = float(net.free_speed_kmh[c]) / 3.6
+        tau = self.tau_s if self.tau_s is not None else 3600.0 / float(cap[c]) - (length + self.min_gap_m) / v_f
+        if not tau > 0:
+            raise ConfigError(f"tau_s={tau:.3f} must be > 0 s (give --tau)")
+        return dataclasses.replace(self, tau_s=round(tau, 3), length_m=round(length, 3))
+
+
+def episode_arrivals(scenario: Scenario, pattern: str | None, seed: int, episode: int, horizon_s: float) -> np.ndarray:
+    """Vehicles (steps, O) joining each origin queue per model step, as trafficjax's episode ``episode``."""
+    net = scenario.network
+    demand = scenario.demand(pattern)
+    key = seed_keys(seed, episode + 1)[episode]
+    k_demand, k_arrivals, _ = jax.random.split(key, 3)
+    knots = demand.sample(k_demand)
+    steps = n_steps(net, horizon_s)
+    return np.asarray(interval_arrivals(demand, knots, k_arrivals, 0, steps, net.sim.dt_s), np.float64)
+
+
+def interval_counts(arrivals: np.ndarray, steps_per_interval: int) -> np.ndarray:
+    """Whole vehicles (J, O) per control interval: differences of the rounded cumulative count."""
+    cum = np.concatenate([np.zeros((1, arrivals.shape[1])), np.cumsum(arrivals, axis=0)])
+    edges = np.append(np.arange(0, arrivals.shape[0], steps_per_interval), arrivals.shape[0])
+    return np.diff(np.floor(cum[edges] + 0.5), axis=0).astype(int)
+
+
+def write_routes(
+    path: Path,
+    counts: np.ndarray,
+    interval_s: float,
+    horizon_s: float,
+    routes: list[list[str]],
+    driver: DriverModel,
+    compliance: float,
+) -> None:
+    """``<vType>``s (obeying and not obeying speed limits), one route per origin, the flows."""
+    root = ET.Element("routes")
+    base = {
+        "carFollowModel": driver.car_follow_model,
+        "tau": f"{driver.tau_s:g}",
+        "minGap": f"{driver.min_gap_m:g}",
+        "length": f"{driver.length_m:g}",
+        "sigma": f"{driver.sigma:g}",
+        "accel": f"{driver.accel_mps2:g}",
+        "decel": f"{driver.decel_mps2:g}",
+        "speedDev": f"{driver.speed_dev:g}",
+        "maxSpeed": "70",
+    }
+    dist = ET.SubElement(root, "vTypeDistribution", id="tj")
+    for vid, share in (("tj_obey", compliance), ("tj_free", 1.0 - compliance)):
+        ET.SubElement(dist, "vType", id=vid, probability=f"{share:g}", **base)
+    for o, edges in enumerate(routes):
+        ET.SubElement(root, "route", id=f"r{o}", edges=" ".join(edges))
+    flows = []
+    for j in range(counts.shape[0]):
+        begin = j * interval_s
+        end = min((j + 1) * interval_s, horizon_s)
+        for o in range(counts.shape[1]):
+            if counts[j, o] > 0:
+                flows.append((begin, o, end, int(counts[j, o])))
+    for begin, o, end, number in sorted(flows):
+        attrs = {"id": f"o{o}.{int(begin // interval_s)}", "type": "tj", "route": f"r{o}", "begin": f"{begin:g}"}
+        attrs |= {"end": f"{end:g}", "number": str(number)}
+        ET.SubElement(root, "flow", attrs, departLane="best", departSpeed="max", departPos="base")
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def origin_of(vehicle_id: str) -> int:
+    """Origin index of a vehicle of ``write_routes``'s flows (ids ``o{origin}.{interval}.{n}``)."""
+    return int(vehicle_id[1 : vehicle_id.index(".")])
+
+
+def check_compliance(compliance: float) -> float:
+    if not (isinstance(compliance, int | float) and math.isfinite(compliance) and 0.0 <= compliance <= 1.0):
+        raise ConfigError(f"compliance must be in [0, 1], got {compliance!r}")
+    return float(compliance)

@@ -1,0 +1,148 @@
+"""``export(scenario, out)``: a runnable SUMO scenario (net, demand, detectors, ``.sumocfg``).
+
+The network is built by SUMO's own ``netconvert`` from the plain XML of ``sumo.netxml``; the demand
+is one episode of trafficjax's (``sumo.demand``). Induction loops sit where the controllers
+measure: at the first cell after every merge (ALINEA's occupancy) and at every ramp signal's stop
+line; the closed loop reads SUMO's edges directly, the loops are for users of the exported files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from trafficjax.errors import ConfigError
+from trafficjax.scenario.load import Scenario, load_scenario
+from trafficjax.sumo import sumo_binary
+from trafficjax.sumo.demand import DriverModel, episode_arrivals, interval_counts, write_routes
+from trafficjax.sumo.netxml import Layout, build_plain_xml
+
+STEP_LENGTH_S = 1.0  # SUMO's default; every scenario's dt and control interval are whole seconds
+
+
+@dataclasses.dataclass(frozen=True)
+class Export:
+    """Paths of an exported scenario and how its cells map onto SUMO."""
+
+    out: Path
+    config: Path  # the .sumocfg
+    net: Path
+    routes: Path
+    layout: Layout
+    counts: np.ndarray  # (J, O) vehicles offered per control interval and origin
+    driver: DriverModel
+    horizon_s: float
+    step_length_s: float
+
+
+def _netconvert(paths: dict, net_file: Path, log: Path) -> None:
+    cmd = [  # file names relative to the output directory (SUMO reads "a:b" in a path as host:port)
+        sumo_binary("netconvert"),
+        f"--node-files={paths['nod'].name}",
+        f"--edge-files={paths['edg'].name}",
+        f"--connection-files={paths['con'].name}",
+        f"--tllogic-files={paths['tll'].name}",
+        f"--output-file={net_file.name}",
+        "--no-turnarounds=true",
+        "--offset.disable-normalization=true",
+        "--junctions.corner-detail=0",
+        "--precision=6",  # speeds and lengths as given (the default 2 decimals rounds 27.7778 m/s)
+        "--tls.discard-simple=false",
+        "--junctions.limit-turn-speed=-1",  # ramps join at full speed (no turning-radius slow-down)
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=net_file.parent)
+    log.write_text(done.stdout + done.stderr)
+    if done.returncode != 0:
+        raise ConfigError(f"netconvert failed ({done.returncode}); see {log}: {done.stderr.strip()[-300:]}")
+
+
+def _detectors(path: Path, scenario: Scenario, layout: Layout, period_s: float) -> None:
+    spec, links = scenario.spec, {lk.id: lk for lk in scenario.spec.links}
+    root = ET.Element("additional")
+    sites = [(node.to[0], layout.link_edges[node.to[0]][0], 5.0) for node in spec.nodes if len(node.from_) > 1]
+    sites += [
+        (lid, layout.link_edges[lid][-2 if len(layout.link_edges[lid]) > 1 else -1], -1.0) for lid in spec.signals
+    ]
+    for lid, edge, pos in sites:
+        for lane in range(links[lid].lanes):
+            attrs = {"id": f"e1_{edge}_{lane}", "lane": f"{edge}_{lane}", "pos": f"{pos:g}"}
+            ET.SubElement(root, "inductionLoop", attrs, period=f"{period_s:g}", file="detectors.out.xml")
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def _sumocfg(path: Path, names: dict, horizon_s: float, step_s: float) -> None:
+    root = ET.Element("configuration")
+    inp = ET.SubElement(root, "input")
+    ET.SubElement(inp, "net-file", value=names["net"])
+    ET.SubElement(inp, "route-files", value=names["routes"])
+    ET.SubElement(inp, "additional-files", value=names["additional"])
+    time = ET.SubElement(root, "time")
+    ET.SubElement(time, "begin", value="0")
+    ET.SubElement(time, "end", value=f"{horizon_s:g}")
+    ET.SubElement(time, "step-length", value=f"{step_s:g}")
+    output = ET.SubElement(root, "output")
+    ET.SubElement(output, "tripinfo-output", value="tripinfo.xml")
+    ET.SubElement(output, "tripinfo-output.write-unfinished", value="true")
+    ET.SubElement(output, "summary-output", value="summary.xml")
+    proc = ET.SubElement(root, "processing")
+    ET.SubElement(proc, "time-to-teleport", value="-1")  # vehicles never vanish (conservation)
+    # Up to one step of random delay per departure: breaks the exact ties of identical flows, which
+    # deadlock a zipper merge (both heads wait for each other).
+    ET.SubElement(proc, "random-depart-offset", value=f"{step_s:g}")
+    report = ET.SubElement(root, "report")
+    ET.SubElement(report, "no-step-log", value="true")
+    ET.SubElement(report, "no-warnings", value="true")
+    ET.indent(root)
+    ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def export(
+    scenario: str | Scenario,
+    out: str | Path,
+    *,
+    demand: str | None = None,
+    seed: int = 0,
+    episode: int = 0,
+    horizon_s: float | None = None,
+    driver: DriverModel = DriverModel(),  # noqa: B008 - frozen dataclass
+    compliance: float = 1.0,
+    step_length_s: float = STEP_LENGTH_S,
+) -> Export:
+    """Write a SUMO scenario for episode ``episode`` of seed ``seed`` into ``out``.
+
+    Example:
+        >>> ex = export("merge_2to1", "sumo_merge")  # doctest: +SKIP
+        >>> ex.config  # run it with `sumo -c sumo_merge/scenario.sumocfg`  # doctest: +SKIP
+    """
+    sc = load_scenario(scenario)
+    net = sc.network
+    horizon = float(horizon_s if horizon_s is not None else sc.spec.simulation.horizon_s)
+    if not 0 < step_length_s <= 1.0:
+        raise ConfigError(f"step_length_s={step_length_s} must be in (0, 1] s")
+    for name, value in (("time step", net.sim.dt_s), ("control interval", net.sim.control_interval_s)):
+        if abs(value / step_length_s - round(value / step_length_s)) > 1e-9:
+            raise ConfigError(f"the scenario's {name} ({value:g} s) is not a whole number of SUMO steps")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    driver = driver.resolved(sc)
+    layout, plain = build_plain_xml(sc, net, out, horizon)
+    net_file = out / "net.net.xml"
+    _netconvert(plain, net_file, out / "netconvert.log")
+    arrivals = episode_arrivals(sc, demand, seed, episode, horizon)
+    counts = interval_counts(arrivals, net.sim.steps_per_interval)
+    routes = out / "routes.rou.xml"
+    write_routes(routes, counts, net.sim.control_interval_s, horizon, layout.origin_routes, driver, compliance)
+    _detectors(out / "detectors.add.xml", sc, layout, net.sim.control_interval_s)
+    names = {"net": net_file.name, "routes": routes.name, "additional": "detectors.add.xml"}
+    config = out / "scenario.sumocfg"
+    _sumocfg(config, names, horizon, step_length_s)
+    meta = {"scenario": sc.name, "seed": seed, "episode": episode, "demand": demand or sc.spec.demand.default}
+    meta |= {"driver": dataclasses.asdict(driver), "layout": dataclasses.asdict(layout), "counts": counts.tolist()}
+    (out / "trafficjax.json").write_text(json.dumps(meta, indent=1))
+    return Export(out, config, net_file, routes, layout, counts, driver, horizon, step_length_s)

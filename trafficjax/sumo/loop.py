@@ -1,0 +1,238 @@
+"""Closed loop through libsumo: any trafficjax controller drives SUMO with the same ``Observation``.
+
+Every control interval the loop builds the ``Observation`` the controller sees in CTM from SUMO's
+edges (one edge per cell, ``sumo.netxml``): density at the end of the interval, space-mean speed
+VKT/VHT over it, vehicles entering and leaving each cell, origin queues (vehicles due but not yet
+inserted) and the demand offered. It calls ``controller.act`` (jitted, key ``fold_in(k_control, j)``
+as in ``rollout.make_episode``) and applies:
+
+- speed limits: every edge of a super-segment's cells gets max speed min(limit, speed in force).
+  With compliance p < 1 a share 1 − p of vehicles (vType ``tj_free``) ignores them: their speed
+  factor is raised to (speed in force)/(limit) on every limited edge they enter;
+- ramp signals: a fixed-time plan (``ramp_cycle_s > 0``) is shown second by second; a metering
+  rate (cycle 0, ALINEA) becomes one-car-per-green metering, a 2 s green every 3600·lanes/(g·sat) s
+  (g the commanded share, sat the stop line's saturation flow), permanently green at g ≈ 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from trafficjax.control.base import Control, Controller, cell_speed_limits
+from trafficjax.control.registry import make_controller
+from trafficjax.observe import Observation, initial_observation
+from trafficjax.rollout import seed_keys
+from trafficjax.scenario.load import Scenario, load_scenario
+from trafficjax.sumo import require_sumo, sumo_binary
+from trafficjax.sumo.demand import DriverModel, check_compliance, origin_of
+from trafficjax.sumo.export import STEP_LENGTH_S, Export, export
+from trafficjax.sumo.measures import measures_from_outputs, read_summary
+
+GREEN_PULSE_S = 2.0  # one-car-per-green metering
+
+
+@dataclasses.dataclass
+class SumoRun:
+    """One closed-loop SUMO episode."""
+
+    measures: dict[str, float]
+    offered_veh: int  # vehicles the flows offered over the horizon
+    final_counts: dict[str, float]  # summary at the end: loaded, inserted, running, waiting, arrived
+    speed_kmh: np.ndarray  # (J, C) per-interval space-mean speed per cell (what the controller saw)
+    density_vpkmpl: np.ndarray  # (J, C) at the end of each interval
+    outflow_vph: np.ndarray  # (J, C) mean over each interval
+    wall_s: float  # wall time of the SUMO run (export excluded)
+
+
+class _Cells:
+    """Per-step reads of SUMO's edges, summed per cell over a control interval."""
+
+    def __init__(self, libsumo, ex: Export, n_cells: int):
+        edge_cell = ex.layout.edge_cell()
+        self.lib = libsumo
+        self.cell_of: dict[str, int] = {}
+        for e in libsumo.edge.getIDList():
+            node = e[1:].rsplit("_", 1)[0] if e.startswith(":") else None
+            cell = edge_cell.get(e) if node is None else ex.layout.node_cell.get(node)
+            if cell is not None:
+                self.cell_of[e] = cell
+                libsumo.edge.subscribe(e, [libsumo.LAST_STEP_VEHICLE_ID_LIST, libsumo.LAST_STEP_MEAN_SPEED])
+        self.n = n_cells
+        self.ids: list[set] = [set() for _ in range(n_cells)]
+        self.reset()
+
+    def reset(self):
+        self.inflow = np.zeros(self.n)
+        self.outflow = np.zeros(self.n)
+        self.vht = np.zeros(self.n)
+        self.vkt = np.zeros(self.n)
+
+    def read(self, dt_s: float) -> list[set]:
+        """Add one step; returns each cell's vehicles that entered it this step."""
+        now: list[set] = [set() for _ in range(self.n)]
+        speed_sum = np.zeros(self.n)
+        ids_key, speed_key = self.lib.LAST_STEP_VEHICLE_ID_LIST, self.lib.LAST_STEP_MEAN_SPEED
+        for e, res in self.lib.edge.getAllSubscriptionResults().items():
+            ids = res[ids_key]
+            if ids:
+                c = self.cell_of[e]
+                now[c].update(ids)
+                speed_sum[c] += len(ids) * res[speed_key]
+        entered = [b - a for a, b in zip(self.ids, now, strict=True)]
+        self.inflow += [len(x) for x in entered]
+        self.outflow += [len(a - b) for a, b in zip(self.ids, now, strict=True)]
+        counts = np.array([len(x) for x in now], np.float64)
+        self.vht += counts * dt_s / 3600.0
+        self.vkt += speed_sum * 3.6 * dt_s / 3600.0
+        self.ids = now
+        return entered
+
+    def vehicles(self) -> np.ndarray:
+        return np.array([len(x) for x in self.ids], np.float64)
+
+
+def _signal_states(control: Control, t_s: float, saturation_vph: np.ndarray, lanes: list[int]) -> list[bool]:
+    """Green (True) or red for each ramp signal at time ``t_s`` (see the module docstring)."""
+    green = np.asarray(control.ramp_green, np.float64)
+    cycle = np.asarray(control.ramp_cycle_s, np.float64)
+    offset = np.asarray(control.ramp_offset_s, np.float64)
+    states = []
+    for r, g in enumerate(green):
+        if cycle[r] > 0:
+            states.append(bool(np.mod(t_s - offset[r], cycle[r]) < g * cycle[r]))
+        elif g >= 0.999 or g <= 0.001:
+            states.append(bool(g >= 0.999))
+        else:
+            period = 3600.0 * lanes[r] / (g * saturation_vph[r])
+            states.append(bool(period <= GREEN_PULSE_S or np.mod(t_s, period) < GREEN_PULSE_S))
+    return states
+
+
+def run_episode(
+    scenario: str | Scenario,
+    controller: str | Controller,
+    workdir: str | Path,
+    *,
+    seed: int = 0,
+    episode: int = 0,
+    demand: str | None = None,
+    horizon_s: float | None = None,
+    compliance: float = 1.0,
+    driver: DriverModel = DriverModel(),  # noqa: B008 - frozen dataclass
+    step_length_s: float = STEP_LENGTH_S,
+) -> SumoRun:
+    """Export episode ``episode`` of seed ``seed`` into ``workdir`` and run it in closed loop.
+
+    Example:
+        >>> run = run_episode("merge_2to1", "alinea", "sumo_alinea", horizon_s=600)  # doctest: +SKIP
+        >>> run.measures["VEHARR"]  # doctest: +SKIP
+    """
+    sc = load_scenario(scenario)
+    ctrl = make_controller(controller)
+    compliance = check_compliance(compliance)
+    libsumo = require_sumo("libsumo")
+    ex = export(
+        sc,
+        workdir,
+        demand=demand,
+        seed=seed,
+        episode=episode,
+        horizon_s=horizon_s,
+        driver=driver,
+        compliance=compliance,
+        step_length_s=step_length_s,
+    )
+    net = sc.network.replace(compliance=np.float32(compliance))
+    topo = net.topo
+    interval = net.sim.control_interval_s
+    steps = round(interval / ex.step_length_s)
+    n_int = -(-round(ex.horizon_s / ex.step_length_s) // steps)
+    total = round(ex.horizon_s / ex.step_length_s)
+    lane_km = np.asarray(net.length_km * net.lanes, np.float64)
+    free_kmh = np.minimum(np.asarray(net.free_speed_kmh), np.asarray(net.posted_limit_kmh)).astype(np.float64)
+    saturation = np.asarray(net.capacity_vphpl * net.lanes)[topo.signal_cell]
+    k_control = jax.random.split(seed_keys(seed, episode + 1)[episode], 3)[2]
+    act = jax.jit(lambda obs, cstate, key: ctrl.act(net, obs, cstate, key))
+    out = Path(workdir)
+    cmd = [sumo_binary("sumo"), "-c", str(ex.config), "--seed", str(seed * 1000 + episode)]
+    cmd += ["--tripinfo-output", str(out / "tripinfo.xml"), "--summary-output", str(out / "summary.xml")]
+    cmd += ["--device.emissions.probability", "1"]
+    t0 = time.perf_counter()
+    libsumo.start(cmd)
+    try:
+        cells = _Cells(libsumo, ex, topo.n_cells)
+        free_ids: set = set()
+        factors: dict[str, float] = {}
+        cell_edges = ex.layout.cell_edges
+        edge_speed = ex.layout.edge_speed_mps
+        applied = np.full(topo.n_cells, np.inf)
+        cstate = ctrl.init(net)
+        obs = initial_observation(net, jnp.zeros(topo.n_cells), jnp.zeros(topo.n_origins))
+        signal_shown: list[bool | None] = [None] * topo.n_signals
+        history = []
+        for j in range(n_int):
+            control, cstate = act(obs, cstate, jax.random.fold_in(k_control, j))
+            limits = np.asarray(cell_speed_limits(net, control), np.float64)
+            ratio = np.minimum(limits, free_kmh) / free_kmh  # share of the speed in force
+            for c in np.flatnonzero(ratio != applied):
+                for e in cell_edges[c]:
+                    libsumo.edge.setMaxSpeed(e, edge_speed[e] * ratio[c])
+                for vid in cells.ids[c] & free_ids:
+                    _set_factor(libsumo, factors, vid, 1.0 / ratio[c])
+            applied = ratio
+            cells.reset()
+            k_end = min((j + 1) * steps, total)
+            for k in range(j * steps, k_end):
+                t_s = k * ex.step_length_s
+                for r, green in enumerate(_signal_states(control, t_s, saturation, ex.layout.signal_lanes)):
+                    if green != signal_shown[r]:
+                        state = ("G" if green else "r") * ex.layout.signal_lanes[r]
+                        libsumo.trafficlight.setRedYellowGreenState(ex.layout.signal_tls[r], state)
+                        signal_shown[r] = green
+                libsumo.simulation.step()
+                entered = cells.read(ex.step_length_s)
+                if compliance < 1.0:
+                    for vid in libsumo.simulation.getDepartedIDList():
+                        if libsumo.vehicle.getTypeID(vid) == "tj_free":
+                            free_ids.add(vid)
+                    for c in np.flatnonzero(applied < 1.0):
+                        for vid in entered[c] & free_ids:
+                            _set_factor(libsumo, factors, vid, 1.0 / applied[c])
+                    for c in np.flatnonzero(applied >= 1.0):
+                        for vid in entered[c] & free_ids:
+                            _set_factor(libsumo, factors, vid, 1.0)
+            dur_s = (k_end - j * steps) * ex.step_length_s
+            queue = np.zeros(topo.n_origins)
+            for vid in libsumo.simulation.getPendingVehicles():
+                queue[origin_of(vid)] += 1
+            loaded = cells.vht > 1e-9
+            speed = np.where(loaded, cells.vkt / np.where(loaded, cells.vht, 1.0), free_kmh)
+            obs = Observation(
+                time_s=jnp.float32(k_end * ex.step_length_s),
+                density_vpkmpl=jnp.asarray(cells.vehicles() / lane_km, jnp.float32),
+                speed_kmh=jnp.asarray(speed, jnp.float32),
+                inflow_vph=jnp.asarray(cells.inflow * 3600.0 / dur_s, jnp.float32),
+                outflow_vph=jnp.asarray(cells.outflow * 3600.0 / dur_s, jnp.float32),
+                queue_veh=jnp.asarray(queue, jnp.float32),
+                demand_vph=jnp.asarray(ex.counts[j] * 3600.0 / dur_s, jnp.float32),
+            )
+            history.append((speed, cells.vehicles() / lane_km, cells.outflow * 3600.0 / dur_s))
+    finally:
+        libsumo.close()
+    wall = time.perf_counter() - t0
+    measures = measures_from_outputs(out / "tripinfo.xml", out / "summary.xml", ex.step_length_s)
+    last = {k: float(v[-1]) for k, v in read_summary(out / "summary.xml").items() if k != "time"}
+    speed, density, outflow = (np.asarray(x) for x in zip(*history, strict=True))
+    return SumoRun(measures, int(ex.counts.sum()), last, speed, density, outflow, wall)
+
+
+def _set_factor(libsumo, factors: dict, vid: str, factor: float) -> None:
+    if factors.get(vid, 1.0) != factor:
+        libsumo.vehicle.setSpeedFactor(vid, factor)
+        factors[vid] = factor

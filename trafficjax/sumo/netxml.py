@@ -1,0 +1,214 @@
+"""A scenario's cells as a SUMO network: plain-XML nodes, edges, connections and signal programs.
+
+Every CTM cell becomes one SUMO edge (same lanes, length and speed), so the controllers' per-cell
+``Observation`` is read straight off SUMO's edges. Spec nodes become junctions: a merge with a
+``minor`` on-ramp is a *priority* junction (the mainline keeps its priority, the ramp yields, which
+is SUMO's gap acceptance); a merge without one is a *zipper* (vehicles take turns). A signalled
+link ends at its own traffic-light node 2 m before the junction it feeds; the 2 m connector edge
+belongs to the link's last cell. Geometry is laid out backwards from the destinations (ramps join
+at 20°); lengths are given explicitly, so geometry only shapes the junctions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from trafficjax.errors import ScenarioError
+from trafficjax.network import Network
+from trafficjax.scenario.load import Scenario
+
+CONNECTOR_M = 2.0  # stop line of a ramp signal: this far before the junction it feeds
+RAMP_ANGLE_DEG = 20.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """How cells, origins and signals map onto SUMO ids (JSON-ready; C cells, O origins, R signals)."""
+
+    cell_edges: list[list[str]]  # (C,) SUMO edges of each cell, upstream first
+    node_cell: dict[str, int]  # SUMO junction -> cell its internal lanes lead into
+    origin_routes: list[list[str]]  # (O,) edges from each origin to its destination
+    signal_tls: list[str]  # (R,) traffic-light id of each ramp signal
+    signal_lanes: list[int]  # (R,) lanes (= controlled links) of each signal
+    link_edges: dict[str, list[str]]  # scenario link -> its edges (connector included)
+    edge_speed_mps: dict[str, float]  # speed in force without control (free speed or posted limit)
+
+    def edge_cell(self) -> dict[str, int]:
+        return {e: c for c, edges in enumerate(self.cell_edges) for e in edges}
+
+
+def check_exportable(scenario: Scenario) -> None:
+    """Refuse scenario features the SUMO export cannot express, naming the field and the way out."""
+    spec = scenario.spec
+    for i, d in enumerate(spec.destinations):
+        if d.capacity_vph is not None:
+            raise ScenarioError(
+                "SUMO has no sink capacity; remove capacity_vph or model the bottleneck as a link",
+                source=scenario.source,
+                field=f"destinations[{i}].capacity_vph",
+            )
+    for n, node in enumerate(spec.nodes):
+        if len(node.to) > 1:
+            raise ScenarioError(
+                "the SUMO export handles merges and 1→1 nodes, not diverges (turning fractions need "
+                "route choice); drop the diverge or split the scenario per destination",
+                source=scenario.source,
+                field=f"nodes[{n}]",
+            )
+
+
+def _layout_geometry(scenario: Scenario) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(start point, unit direction) of every link, placed backwards from the destinations."""
+    spec = scenario.spec
+    links = {lk.id: lk for lk in spec.links}
+    feeding = {lid: node for node in spec.nodes for lid in node.to}
+    placed: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    def place(lid: str, end: np.ndarray, direction: np.ndarray):
+        start = end - links[lid].length_m * direction
+        placed[lid] = (start, direction)
+        node = feeding.get(lid)
+        if node is None:
+            return
+        major = next(x for x in node.from_ if x != node.minor)
+        for k, src in enumerate([major] + [x for x in node.from_ if x != major]):
+            a = -math.radians(RAMP_ANGLE_DEG) * k
+            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+            place(src, start, rot @ direction)
+
+    for i, d in enumerate(spec.destinations):
+        place(d.link, np.array([0.0, -2000.0 * i]), np.array([1.0, 0.0]))
+    return placed
+
+
+def _lane_map(n_in: int, n_out: int, major: bool) -> list[tuple[int, int]]:
+    """(from lane, to lane) pairs; lane 0 is the rightmost. The major stream keeps the left lanes
+    (a wider input drops its right lanes), minor inputs join on the right."""
+    if not major:
+        return [(j, min(j, n_out - 1)) for j in range(n_in)]
+    return [(i, n_out - n_in + i) for i in range(n_in) if n_out - n_in + i >= 0]
+
+
+def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: float) -> tuple[Layout, dict]:
+    """Write ``net.nod.xml``, ``net.edg.xml``, ``net.con.xml``, ``net.tll.xml`` under ``out``.
+
+    Returns the layout and the plain-XML paths (netconvert's inputs).
+    """
+    check_exportable(scenario)
+    spec, topo = scenario.spec, net.topo
+    links = {lk.id: lk for lk in spec.links}
+    geometry = _layout_geometry(scenario)
+    node_of_end = {lid: f"n{n}" for n, node in enumerate(spec.nodes) for lid in node.from_}
+    node_of_start = {lid: f"n{n}" for n, node in enumerate(spec.nodes) for lid in node.to}
+    minors = {node.minor for node in spec.nodes if node.minor}
+    signals = set(spec.signals)
+
+    nodes, edges, cons = ET.Element("nodes"), ET.Element("edges"), ET.Element("connections")
+    positions: dict[str, np.ndarray] = {}
+
+    def add_node(nid: str, xy: np.ndarray, kind: str):
+        if nid not in positions:
+            positions[nid] = xy
+            ET.SubElement(nodes, "node", id=nid, x=f"{xy[0]:.2f}", y=f"{xy[1]:.2f}", type=kind)
+
+    for n, node in enumerate(spec.nodes):
+        kind = "priority" if node.minor or len(node.from_) == 1 else "zipper"
+        add_node(f"n{n}", geometry[node.to[0]][0], kind)
+
+    cell_edges: list[list[str]] = [[] for _ in range(topo.n_cells)]
+    node_cell: dict[str, int] = {}
+    link_edges: dict[str, list[str]] = {}
+    edge_speed: dict[str, float] = {}
+    for lid in topo.link_ids:
+        lk = links[lid]
+        start, direction = geometry[lid]
+        cells = topo.link_cells(lid)
+        cell_m = lk.length_m / len(cells)
+        speed = min(lk.free_speed_kmh, lk.speed_limit_kmh or math.inf) / 3.6
+        ids = [node_of_start.get(lid, f"{lid}.0")]
+        ids += [f"{lid}.{k}" for k in range(1, len(cells))]
+        ids.append(f"{lid}.sig" if lid in signals else node_of_end.get(lid, f"{lid}.end"))
+        for k, nid in enumerate(ids):
+            dist = min(k * cell_m, lk.length_m - CONNECTOR_M) if nid == f"{lid}.sig" else k * cell_m
+            add_node(nid, start + dist * direction, "traffic_light" if nid == f"{lid}.sig" else "priority")
+        priority = "1" if lid in minors else "2"
+        link_edges[lid] = []
+        for k, c in enumerate(cells):
+            eid = f"{lid}.{k}"
+            length = cell_m - (CONNECTOR_M if lid in signals and k == len(cells) - 1 else 0.0)
+            attrs = dict(id=eid, to=ids[k + 1], numLanes=str(lk.lanes), speed=f"{speed:.6f}", length=f"{length:.3f}")
+            ET.SubElement(edges, "edge", {"from": ids[k], **attrs, "priority": priority})
+            cell_edges[c].append(eid)
+            link_edges[lid].append(eid)
+            edge_speed[eid] = speed
+            if k > 0:
+                node_cell[ids[k]] = int(c)
+                for lane in range(lk.lanes):
+                    ET.SubElement(
+                        cons,
+                        "connection",
+                        {"from": f"{lid}.{k - 1}", "to": eid, "fromLane": str(lane)},
+                        toLane=str(lane),
+                    )
+        if lid in signals:
+            eid, last = f"{lid}.sig", f"{lid}.{len(cells) - 1}"
+            end = node_of_end[lid]
+            attrs = dict(id=eid, to=end, numLanes=str(lk.lanes), speed=f"{speed:.6f}", length=f"{CONNECTOR_M:.3f}")
+            ET.SubElement(edges, "edge", {"from": f"{lid}.sig", **attrs, "priority": priority})
+            cell_edges[int(cells[-1])].append(eid)
+            link_edges[lid].append(eid)
+            edge_speed[eid] = speed
+            node_cell[f"{lid}.sig"] = int(cells[-1])
+            for lane in range(lk.lanes):
+                ET.SubElement(cons, "connection", {"from": last, "to": eid, "fromLane": str(lane)}, toLane=str(lane))
+    for lid in topo.link_ids:  # the end of the last cell
+        end = node_of_end.get(lid)
+        if end is None:
+            add_node(f"{lid}.end", geometry[lid][0] + links[lid].length_m * geometry[lid][1], "dead_end")
+    for n, node in enumerate(spec.nodes):
+        out_lid = node.to[0]
+        node_cell[f"n{n}"] = int(topo.link_cells(out_lid)[0])
+        major = next(x for x in node.from_ if x != node.minor)
+        for src in node.from_:
+            last = link_edges[src][-1]
+            pairs = _lane_map(links[src].lanes, links[out_lid].lanes, src == major)
+            for a, b in pairs:
+                attrs = {"from": last, "to": f"{out_lid}.0", "fromLane": str(a), "toLane": str(b)}
+                ET.SubElement(cons, "connection", attrs)
+
+    tll = ET.Element("tlLogics")
+    signal_lanes = [links[lid].lanes for lid in spec.signals]
+    for lid, lanes in zip(spec.signals, signal_lanes, strict=True):
+        logic = ET.SubElement(tll, "tlLogic", id=f"{lid}.sig", type="static", programID="0", offset="0")
+        ET.SubElement(logic, "phase", duration=f"{horizon_s:g}", state="G" * lanes)  # no control: green
+
+    paths = {}
+    for name, root in (("nod", nodes), ("edg", edges), ("con", cons), ("tll", tll)):
+        ET.indent(root)
+        paths[name] = out / f"net.{name}.xml"
+        ET.ElementTree(root).write(paths[name], encoding="utf-8", xml_declaration=True)
+    routes = []
+    for o in spec.origins:
+        route, lid = [], o.link
+        while True:
+            route.extend(link_edges[lid])
+            nxt = [node.to[0] for node in spec.nodes if lid in node.from_]
+            if not nxt:
+                break
+            lid = nxt[0]
+        routes.append(route)
+    layout = Layout(
+        cell_edges=cell_edges,
+        node_cell=node_cell,
+        origin_routes=routes,
+        signal_tls=[f"{lid}.sig" for lid in spec.signals],
+        signal_lanes=signal_lanes,
+        link_edges=link_edges,
+        edge_speed_mps=edge_speed,
+    )
+    return layout, paths
