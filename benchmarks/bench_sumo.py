@@ -54,7 +54,6 @@ def measure(item: str, batch: int, reps: int, scenario: str = SCENARIO) -> dict:
     from trafficjax.sumo import require_sumo, sumo_binary
     from trafficjax.sumo.export import export
     from trafficjax.sumo.loop import run_episode
-    from trafficjax.sumo.measures import measures_from_outputs
 
     work = Path(tempfile.mkdtemp(prefix="bench_sumo_"))
     result = {}
@@ -72,7 +71,7 @@ def measure(item: str, batch: int, reps: int, scenario: str = SCENARIO) -> dict:
             libsumo.start([sumo_binary("sumo"), "-c", str(ex.config)])
             libsumo.simulation.step(ex.horizon_s)
             libsumo.close()
-            m = measures_from_outputs(work / "tripinfo.xml", work / "summary.xml", ex.step_length_s)
+            m = ex.measures(work / "tripinfo.xml", work / "summary.xml")
             result.update(VEHARR=m["VEHARR"], TTS=m["TTS"])
 
     out.update(_calls(call, reps), batch=1, measures=result, steps=round(sc.spec.simulation.horizon_s))

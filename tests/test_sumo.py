@@ -7,11 +7,12 @@ import pytest
 
 from trafficjax import load_scenario
 from trafficjax.errors import ConfigError, ScenarioError
+from trafficjax.metrics import MEASURES
 from trafficjax.sumo import require_sumo
 from trafficjax.sumo.crosscheck import kendall_tau
 from trafficjax.sumo.export import export
 from trafficjax.sumo.loop import run_episode
-from trafficjax.sumo.measures import measures_from_outputs
+from trafficjax.sumo.measures import free_flow_time, measures_from_outputs
 
 TRIPINFO = """<tripinfos>
   <tripinfo id="o0.0.0" depart="0.00" arrival="100.00" duration="100.00" routeLength="2000.00"
@@ -38,8 +39,12 @@ SUMMARY = """<summary>
 def test_measures_from_a_hand_built_tripinfo(tmp_path):
     (tmp_path / "trip.xml").write_text(TRIPINFO)
     (tmp_path / "sum.xml").write_text(SUMMARY)
-    m = measures_from_outputs(tmp_path / "trip.xml", tmp_path / "sum.xml", step_length_s=1.0)
+    free_time = free_flow_time(
+        [["a", "b"], ["c"]], {"a": 1000.0, "b": 1000.0, "c": 2000.0}, {"a": 20.0, "b": 10.0, "c": 40.0}
+    )
+    m = measures_from_outputs(tmp_path / "trip.xml", tmp_path / "sum.xml", 1.0, free_time)
     served = 2 + 1  # arrived + running at the end
+    assert list(m) == list(MEASURES)  # the same names, in the same order, as CTM and METANET
     assert m["VEHARR"] == 2 and m["VEHACT"] == 1 and m["DEMANDLATENT"] == 1
     assert m["DISTTOT"] == pytest.approx(4.5)  # km
     assert m["SPEEDAVG"] == pytest.approx(4.5 / (250 / 3600))
@@ -49,7 +54,11 @@ def test_measures_from_a_hand_built_tripinfo(tmp_path):
     assert m["DELAYLATENT"] == pytest.approx(3 / 3600)  # 0 + 2 + 1 vehicles waiting, 1 s each
     assert m["TRAVTMAVG"] == pytest.approx(250 / served)
     assert m["TTS"] == pytest.approx(250 / 3600 + 3 / 3600)
-    assert m["EMISSIONSCO2"] == pytest.approx(0.4 * (served + 1) / served)  # kg, latent-normalised
+    # free-flow times: o0 2000 m = 50 + 100 s, o1 2000 m at 40 m/s = 50 s, o0 500 m = 25 s
+    assert m["DELAYTOT_FREESPEED"] == pytest.approx((250 - 225) / 3600)
+    assert m["DELAYAVG_FREESPEED"] == pytest.approx(25 / served)
+    assert m["CO2TOT"] == pytest.approx(0.4 * (served + 1) / served)  # kg, latent-normalised
+    assert m["EMISSIONSCO2"] == pytest.approx(400.0 / 4500.0 * (served + 1) / served)  # g/veh·m
 
 
 def test_kendall_tau_by_hand():

@@ -20,6 +20,7 @@ from trafficjax.errors import ConfigError
 from trafficjax.scenario.load import Scenario, load_scenario
 from trafficjax.sumo import sumo_binary
 from trafficjax.sumo.demand import DriverModel, episode_arrivals, interval_counts, write_routes
+from trafficjax.sumo.measures import free_flow_time, measures_from_outputs
 from trafficjax.sumo.netxml import Layout, build_plain_xml
 
 STEP_LENGTH_S = 1.0  # SUMO's default; every scenario's dt and control interval are whole seconds
@@ -38,6 +39,12 @@ class Export:
     driver: DriverModel
     horizon_s: float
     step_length_s: float
+
+    def measures(self, tripinfo: Path, summary: Path) -> dict[str, float]:
+        """The measures of this export's run from its tripinfo and summary outputs."""
+        lay = self.layout
+        free_time = free_flow_time(lay.origin_routes, lay.edge_length_m, lay.edge_free_mps)
+        return measures_from_outputs(tripinfo, summary, self.step_length_s, free_time)
 
 
 def _netconvert(paths: dict, net_file: Path, log: Path) -> None:

@@ -32,7 +32,7 @@ from trafficjax.scenario.load import Scenario, load_scenario
 from trafficjax.sumo import require_sumo, sumo_binary
 from trafficjax.sumo.demand import DriverModel, check_compliance, origin_of
 from trafficjax.sumo.export import STEP_LENGTH_S, Export, export
-from trafficjax.sumo.measures import measures_from_outputs, read_summary
+from trafficjax.sumo.measures import read_summary
 
 GREEN_PULSE_S = 2.0  # one-car-per-green metering
 
@@ -226,7 +226,7 @@ def run_episode(
     finally:
         libsumo.close()
     wall = time.perf_counter() - t0
-    measures = measures_from_outputs(out / "tripinfo.xml", out / "summary.xml", ex.step_length_s)
+    measures = ex.measures(out / "tripinfo.xml", out / "summary.xml")
     last = {k: float(v[-1]) for k, v in read_summary(out / "summary.xml").items() if k != "time"}
     speed, density, outflow = (np.asarray(x) for x in zip(*history, strict=True))
     return SumoRun(measures, int(ex.counts.sum()), last, speed, density, outflow, wall)

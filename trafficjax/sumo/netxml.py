@@ -37,6 +37,8 @@ class Layout:
     signal_lanes: list[int]  # (R,) lanes (= controlled links) of each signal
     link_edges: dict[str, list[str]]  # scenario link -> its edges (connector included)
     edge_speed_mps: dict[str, float]  # speed in force without control (free speed or posted limit)
+    edge_free_mps: dict[str, float]  # the link's free speed
+    edge_length_m: dict[str, float]
 
     def edge_cell(self) -> dict[str, int]:
         return {e: c for c, edges in enumerate(self.cell_edges) for e in edges}
@@ -124,6 +126,8 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
     node_cell: dict[str, int] = {}
     link_edges: dict[str, list[str]] = {}
     edge_speed: dict[str, float] = {}
+    edge_free: dict[str, float] = {}
+    edge_length: dict[str, float] = {}
     for lid in topo.link_ids:
         lk = links[lid]
         start, direction = geometry[lid]
@@ -146,6 +150,8 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
             cell_edges[c].append(eid)
             link_edges[lid].append(eid)
             edge_speed[eid] = speed
+            edge_free[eid] = lk.free_speed_kmh / 3.6
+            edge_length[eid] = length
             if k > 0:
                 node_cell[ids[k]] = int(c)
                 for lane in range(lk.lanes):
@@ -163,6 +169,8 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
             cell_edges[int(cells[-1])].append(eid)
             link_edges[lid].append(eid)
             edge_speed[eid] = speed
+            edge_free[eid] = lk.free_speed_kmh / 3.6
+            edge_length[eid] = CONNECTOR_M
             node_cell[f"{lid}.sig"] = int(cells[-1])
             for lane in range(lk.lanes):
                 ET.SubElement(cons, "connection", {"from": last, "to": eid, "fromLane": str(lane)}, toLane=str(lane))
@@ -210,5 +218,7 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
         signal_lanes=signal_lanes,
         link_edges=link_edges,
         edge_speed_mps=edge_speed,
+        edge_free_mps=edge_free,
+        edge_length_m=edge_length,
     )
     return layout, paths
