@@ -41,7 +41,7 @@ def measure(item: str, batch: int, reps: int, scenario: str = SCENARIO) -> dict:
     if item == "sumo-ctm":
         from benchmarks.common import time_jitted
         from trafficjax.control.basic import no_control
-        from trafficjax.rollout import batched_rollout, compiler_options, seed_keys, use_cpu_cores
+        from trafficjax.rollout import batched_rollout, compiler_options, n_steps, seed_keys, use_cpu_cores
 
         out["devices"] = use_cpu_cores()
         run = batched_rollout(tj.CTM, no_control(), sc.spec.simulation.horizon_s)
@@ -50,6 +50,7 @@ def measure(item: str, batch: int, reps: int, scenario: str = SCENARIO) -> dict:
         )
         measures = timing.pop("output").measures
         out.update(timing, measures={k: float(np.mean(measures[k])) for k in ("VEHARR", "TTS")})
+        out["steps"] = n_steps(sc.network, sc.spec.simulation.horizon_s)
         return out
     from trafficjax.sumo import require_sumo, sumo_binary
     from trafficjax.sumo.export import export
@@ -74,5 +75,5 @@ def measure(item: str, batch: int, reps: int, scenario: str = SCENARIO) -> dict:
             m = ex.measures(work / "tripinfo.xml", work / "summary.xml")
             result.update(VEHARR=m["VEHARR"], TTS=m["TTS"])
 
-    out.update(_calls(call, reps), batch=1, measures=result, steps=round(sc.spec.simulation.horizon_s))
+    out.update(_calls(call, reps), batch=1, measures=result)
     return out

@@ -302,7 +302,7 @@ def run_all(plan, rounds: int, reps: int, dqn_updates: int = 1) -> list[dict]:
         if "cpu_s" in results[0]:  # CPU seconds of all threads: on a loaded machine wall time includes waiting
             row["median_cpu_s"] = statistics.median(t for res in results for t in res["cpu_s"])
             row["episodes_per_cpu_s"] = row["batch"] / row["median_cpu_s"]
-        if "cells" in row:
+        if "cells" in row and "steps" in row:
             row["cell_updates_per_s"] = row["batch"] * row["cells"] * row["steps"] / row["median_s"]
         if row["item"] == "dqn":
             row["control_steps_per_s"] = row["control_steps_per_episode"] / row["median_s"]
