@@ -390,6 +390,29 @@ def test_queued_bottleneck_discharges_at_dropped_capacity(road):
     assert float(states.queue_veh[-1, 0]) > 0  # the queue spilled back to the origin
 
 
+def test_capacity_drop_at_a_diverge_uses_every_output(road):
+    """Three lanes split 0.25 / 0.75 onto two one-lane roads, upstream congested: each output
+    discharges at most (1 − ε)·Q, so the node passes min_m (1 − ε)·Q / β_m (FIFO, Daganzo 1995),
+    not the first output's dropped capacity alone (issue 16, fix 3)."""
+    road["links"] = [
+        {"id": "up", "length_m": 1000, "lanes": 3},
+        {"id": "through", "length_m": 1000},
+        {"id": "off", "length_m": 1000},
+    ]
+    road["nodes"] = [{"from": ["up"], "to": ["through", "off"], "turning": [0.25, 0.75]}]
+    road["destinations"] = [{"link": "through"}, {"link": "off"}]
+    road["origins"] = [{"id": "entry", "link": "up"}]
+    road["super_segments"] = "auto"
+    road["merge"] = {"capacity_drop": {"enabled": True, "epsilon": 0.15, "transition_vpkmpl": 2.0}}
+    net = parse_scenario(road).network
+    assert bool(net.topo.node_drop[0])
+    up = net.topo.link_cells("up")
+    rho = np.zeros(net.topo.n_cells)
+    rho[up[-1]] = 60.0  # σ = 1; it sends 3·Q
+    _, flows = one_step(net, rho)
+    np.testing.assert_allclose(flow_vph(net, flows, up[-1]), min(3 * Q, 0.85 * Q / 0.25, 0.85 * Q / 0.75), rtol=1e-5)
+
+
 # --- speed limits ---------------------------------------------------------------------------------
 
 

@@ -148,18 +148,18 @@ def step(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTMState, S
         saturation = (capacity * lanes)[bd.node_in]
         capped = jnp.minimum(node_demand, inputs.green[bd.signal_of_slot] * saturation)
         node_demand = jnp.where(col(bd.gated), capped, node_demand)
-    node_supply = junction.diverge_supply(receive[bd.node_out], col(net.node_turning), topo.node_out_mask)
-    if topo.node_drop.any():
-        out_capacity = (capacity * lanes)[bd.node_out[:, 0]]
+    out_supply = receive[bd.node_out]  # (N, M, *B)
+    if topo.node_drop.any():  # every output discharges at most (1 − ε·σ)·Q_m, σ from the major input
         dropped = junction.capacity_drop(
-            node_supply,
-            out_capacity,
-            rho[bd.major_cell],
-            (capacity / speed)[bd.major_cell],
+            out_supply,
+            (capacity * lanes)[bd.node_out],
+            rho[bd.major_cell][:, None],
+            (capacity / speed)[bd.major_cell][:, None],
             drop_epsilon,
             net.drop_band_vpkmpl,
         )
-        node_supply = jnp.where(col(topo.node_drop), dropped, node_supply)
+        out_supply = jnp.where(_trailing(topo.node_drop, len(batch) + 1), dropped, out_supply)
+    node_supply = junction.diverge_supply(out_supply, col(net.node_turning), topo.node_out_mask)
     if bd.is_minor.any():
         major_demand = junction.slot_sum(jnp.where(col(bd.is_major), node_demand, 0.0))
         major_vph = jnp.minimum(major_demand, node_supply) / lanes[bd.major_cell]
