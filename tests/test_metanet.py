@@ -135,8 +135,10 @@ def test_origin_flows_by_hand():
     # It is the flow of the equilibrium state whose speed is v_1: ρ with V(ρ) = 36.9, times v·λ.
     rho = 33.5 * (-A * math.log(36.9 / 102.0)) ** (1 / A)
     assert float(eq.equilibrium_speed(rho, 102.0, 33.5, A)) == pytest.approx(36.9, abs=1e-4)
-    # On-ramp: r·min(d + w/T, C·min(1, (ρ_max − ρ_1)/(ρ_max − ρ_crit))) = 0.5·min(1800, 2000·80/146.5) = 546.08
-    assert float(eq.onramp_flow(1800.0, 0.5, 2000.0, 100.0, 33.5, 180.0)) == pytest.approx(546.075, abs=1e-2)
+    # On-ramp: min(d + w/T, C·min(r, (ρ_max − ρ_1)/(ρ_max − ρ_crit))) (Hegyi 2005, eq. 6):
+    # the rate binds, min(1800, 2000·min(0.5, 80/146.5)) = 1000, or the room, 2000·80/146.5 = 1092.15
+    assert float(eq.onramp_flow(1800.0, 0.5, 2000.0, 100.0, 33.5, 180.0)) == pytest.approx(1000.0, abs=1e-2)
+    assert float(eq.onramp_flow(1800.0, 0.8, 2000.0, 100.0, 33.5, 180.0)) == pytest.approx(1092.150, abs=1e-2)
     assert float(eq.onramp_flow(300.0, 1.0, 2000.0, 20.0, 33.5, 180.0)) == pytest.approx(300.0)
     assert float(eq.onramp_flow(300.0, 1.0, 2000.0, 200.0, 33.5, 180.0)) == 0.0  # beyond ρ_max: nothing, not < 0
 
@@ -269,7 +271,7 @@ def test_conservation_and_queues(green):
     assert np.all(np.asarray(final.vehicles)[net.model_params.layout.bypass] == 0.0)
 
 
-def test_metering_rate_scales_the_ramp_flow_as_the_formula_says():
+def test_metering_rate_caps_the_ramp_flow_as_the_formula_says():
     net = build_network(scenario(NETWORK, initial_density_vpkmpl={"down": 100.0}))
     ramp = net.topo.origin_ids.index("ramp")
     queue = 5.0  # veh waiting
@@ -277,7 +279,7 @@ def test_metering_rate_scales_the_ramp_flow_as_the_formula_says():
     _, flows = step(net, state, inputs(net, green=0.4, arrivals_vph=[0.0, 900.0]))
     available = 900.0 + queue / T_H  # d + w/T
     room = (180.0 - 100.0) / (180.0 - float(net.model_params.critical_vpkmpl[0]))  # link FD ρ_crit
-    expected = 0.4 * min(available, 2000.0 * min(1.0, room))
+    expected = min(available, 2000.0 * min(0.4, room))
     assert float(flows.entered_veh[ramp] / T_H) == pytest.approx(expected, rel=1e-5)
 
 

@@ -102,7 +102,9 @@ def mainstream_origin_flow(available_vph, lanes, first_speed_kmh, limit_kmh, fre
 
 
 def onramp_flow(available_vph, rate, capacity_vph, rho_first, critical_vpkmpl, max_vpkmpl):
-    """Metered on-ramp outflow q = r·min(d + w/T, C·min(1, (ρ_max − ρ_1)/(ρ_max − ρ_crit)))
-    (Hegyi 2005; Kotsialos 2002), ρ_1 the first segment after the ramp; never negative."""
+    """Metered on-ramp outflow q = min(d + w/T, C·min(r, (ρ_max − ρ_1)/(ρ_max − ρ_crit))) (Hegyi et
+    al. 2005, eq. 6), ρ_1 the first segment after the ramp; never negative. The metering rate r
+    caps the flow at r·C, as a signal does in the CTM; demand below r·C passes whole (unlike
+    Kotsialos 2002's r·min(d + w/T, …); see docs/controllers.md)."""
     room = jnp.clip((max_vpkmpl - rho_first) / (max_vpkmpl - critical_vpkmpl), 0.0, 1.0)
-    return rate * jnp.minimum(available_vph, capacity_vph * room)
+    return jnp.minimum(available_vph, capacity_vph * jnp.minimum(rate, room))
