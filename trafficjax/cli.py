@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"trafficjax: warning: {exc}; running without it", file=sys.stderr)
     try:
         return args.run(args) or 0
-    except (ScenarioError, ConfigError, FileNotFoundError, ValueError) as exc:
+    except (ScenarioError, ConfigError, FileNotFoundError) as exc:  # bad input; anything else is a bug
         message = str(exc).replace("\n", " ")
         print(f"trafficjax {args.command}: error: {message}", file=sys.stderr)
         return 2
