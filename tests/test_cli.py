@@ -73,3 +73,26 @@ def test_malformed_option_is_an_argparse_error(capsys):
     err = capsys.readouterr().err
     assert "invalid int value: 'two'" in err.strip().splitlines()[-1]
     assert "Traceback" not in err
+
+
+def test_a_bug_is_not_turned_into_a_usage_error(monkeypatch):
+    """Only our own error types (and a missing file) become exit status 2; any other exception is a
+    bug and propagates with its traceback."""
+    from trafficjax.commands import simulate as command
+
+    def broken(args):
+        raise ValueError("a bug, not bad input")
+
+    monkeypatch.setattr(command, "run", broken)
+    with pytest.raises(ValueError, match="a bug"):
+        main(["simulate", "merge_2to1"])
+
+
+def test_plot_title_names_the_seed(tmp_path, monkeypatch):
+    import trafficjax.plots
+
+    titles = []
+    monkeypatch.setattr(trafficjax.plots, "space_time_density", lambda *a, title, **k: titles.append(title))
+    argv = ["simulate", "merge_2to1", "--seeds", "1", "--seed", "7", "--horizon", "120", "--plot", str(tmp_path / "p")]
+    assert main(argv) == 0
+    assert "seed 7" in titles[0] and "seed 0" not in titles[0]

@@ -43,7 +43,7 @@ def run(args) -> int:
         write_json(args.json, result.to_json(), indent=2)
         print(f"wrote {args.json}")
     if args.plot:
-        title = f"{result.scenario} · {result.controller} · demand {result.demand} (seed 0)"
+        title = f"{result.scenario} · {result.controller} · demand {result.demand} (seed {args.seed}, episode 0)"
         net = get_model(args.model).build_network(scenario)  # the model's cells (METANET: segments)
         space_time_density(net, result.trajectory, args.plot, title=title)
         print(f"wrote {args.plot}")
