@@ -44,7 +44,16 @@ TWO_DEVICES = textwrap.dedent(
     obs, state, reward, _, _ = jax.jit(env.sharded_step_batch())(
         jax.random.split(jax.random.key(2), batch), state, actions
     )
-    np.savez(sys.argv[1], obs=obs, reward=reward, vehicles=state.model_state.vehicles, **measures)
+    odd = batch - 1  # does not divide over two devices: padded, not run unsharded
+    _, odd_state = env.reset_batch(jax.random.split(jax.random.key(0), odd))
+    odd_obs, odd_state, _, _, _ = jax.jit(env.sharded_step_batch())(
+        jax.random.split(jax.random.key(2), odd), odd_state, actions[:odd]
+    )
+    np.savez(
+        sys.argv[1], obs=obs, reward=reward, vehicles=state.model_state.vehicles, odd_obs=odd_obs,
+        odd_vehicles=odd_state.model_state.vehicles,
+        odd_devices=len(odd_state.model_state.vehicles.sharding.device_set), **measures
+    )
     """
 )
 
@@ -76,3 +85,16 @@ def test_env_step_split_over_devices_matches_one(two_devices):
     np.testing.assert_allclose(two_devices["obs"], obs, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(two_devices["reward"], reward, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(two_devices["vehicles"], state.model_state.vehicles, rtol=1e-5, atol=1e-5)
+
+
+def test_env_step_pads_a_batch_that_does_not_divide(two_devices):
+    """Five environments on two devices: padded to six, the padding dropped; the numbers of one device."""
+    env = SuperSegmentEnv(EnvConfig(scenario="merge_2to1", horizon_s=600.0))
+    odd = BATCH - 1
+    _, state = env.reset_batch(jax.random.split(jax.random.key(0), odd))
+    actions = jax.random.randint(jax.random.key(1), (BATCH, env.n_segments), 0, env.n_actions)[:odd]
+    obs, state, _, _, _ = jax.jit(env.step_batch)(jax.random.split(jax.random.key(2), odd), state, actions)
+    assert int(two_devices["odd_devices"]) == 2  # it ran on both devices
+    assert two_devices["odd_obs"].shape == obs.shape
+    np.testing.assert_allclose(two_devices["odd_obs"], obs, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(two_devices["odd_vehicles"], state.model_state.vehicles, rtol=1e-5, atol=1e-5)

@@ -293,7 +293,8 @@ class SuperSegmentEnv:
     def sharded_step_batch(self):
         """``step_batch`` with the batch split over the local devices (``shard_map``; e.g. CPU
         cores exposed by ``rollout.use_cpu_cores``), the same numbers; ``step_batch`` itself on
-        one device or when the batch does not divide evenly."""
+        one device. A batch that does not divide by the device count is padded with copies of its
+        first environment, which are dropped from the outputs."""
         n_dev = jax.local_device_count()
         if n_dev == 1:
             return self.step_batch
@@ -302,10 +303,22 @@ class SuperSegmentEnv:
 
         def step(keys, state, actions, params=None):
             params = params or self.default_params()
-            if keys.shape[0] % n_dev:
-                return self.step_batch(keys, state, actions, params)
+            batch, pad = keys.shape[0], -keys.shape[0] % n_dev
+            if pad:
+                keys, actions = (jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]) for x in (keys, actions))
+                state = jax.tree.map(lambda x: _pad_last(x, pad) if x.ndim else x, state)
             state_spec, first = jax.tree.map(batch_last, state), spec(BATCH_AXIS)
             in_specs, out_specs = (first, state_spec, first, spec()), (first, state_spec, first, first, first)
-            return split_over_devices(self.step_batch, n_dev, in_specs, out_specs)(keys, state, actions, params)
+            sharded = split_over_devices(self.step_batch, n_dev, in_specs, out_specs)
+            obs, state, reward, done, info = sharded(keys, state, actions, params)
+            if pad:
+                obs, reward, done, info = jax.tree.map(lambda x: x[:batch], (obs, reward, done, info))
+                state = jax.tree.map(lambda x: x[..., :batch] if x.ndim else x, state)
+            return obs, state, reward, done, info
 
         return step
+
+
+def _pad_last(x, pad: int):
+    """``x`` with ``pad`` copies of its first entry on the last (batch) axis."""
+    return jnp.concatenate([x, jnp.repeat(x[..., :1], pad, axis=-1)], axis=-1)
