@@ -7,12 +7,13 @@ import dataclasses
 import jax
 import numpy as np
 
+from trafficjax import compiled
 from trafficjax.control.base import Controller
 from trafficjax.control.registry import make_controller
 from trafficjax.errors import ConfigError
 from trafficjax.metrics import MEASURES
 from trafficjax.model import Model
-from trafficjax.rollout import batched_rollout, compiler_options, seed_keys
+from trafficjax.rollout import seed_keys
 from trafficjax.scenario.load import Scenario, load_scenario
 
 _MODELS: dict[str, Model] = {}
@@ -86,6 +87,10 @@ def simulate(
 ) -> SimulationResult:
     """Run ``seeds`` episodes in one jitted, vmapped call and return their measures.
 
+    The compiled rollout is reused by later calls with the same model, controller, horizon,
+    ``record``, network topology and number of seeds (``trafficjax.compiled``): changing the
+    seed, the demand pattern's values, ``compliance`` or other network parameters compiles nothing.
+
     Args:
         scenario: built-in name or path, or a loaded ``Scenario``.
         model: ``"ctm"`` (or another registered model).
@@ -108,13 +113,13 @@ def simulate(
         raise ConfigError(f"compliance must be in [0, 1], got {compliance}")
     mdl = get_model(model)
     ctrl = make_controller(controller)
+    ctrl_key = compiled.controller_key(controller)
     net = mdl.build_network(sc).replace(compliance=np.float32(compliance))
     pattern = demand or sc.spec.demand.default
     dem = sc.demand(pattern)
     horizon = float(horizon_s if horizon_s is not None else sc.spec.simulation.horizon_s)
-    run = batched_rollout(mdl, ctrl, horizon, record=record)
     keys = seed_keys(seed, seeds)
-    episode = run.lower(net, dem, keys).compile(compiler_options=compiler_options())(net, dem, keys)
+    episode = compiled.run_compiled(mdl, ctrl, horizon, net, dem, keys, record=record, key=ctrl_key)  # once per shape
     measures = {k: np.asarray(v) for k, v in episode.measures.items()}
     trajectory = None
     if record:

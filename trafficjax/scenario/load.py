@@ -103,6 +103,15 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(
             f"unknown scenario {str(name_or_path)!r}: give a built-in name {builtin_scenarios()} or a .yaml/.toml path"
         )
+    stat = path.stat()
+    return _load_file(path.resolve(), stat.st_mtime_ns, stat.st_size, source)
+
+
+@functools.lru_cache(maxsize=16)
+def _load_file(path: Path, mtime_ns: int, size: int, source: str) -> Scenario:
+    """Parse and validate a scenario file; the same unchanged file (path, modification time and
+    size) returns the same ``Scenario``, so repeated ``simulate`` calls skip parsing and compiling
+    the network (a ``Scenario`` is immutable)."""
     try:
         text = read_text(path)
         data = tomllib.loads(text) if path.suffix.lower() == ".toml" else parse_yaml(text, source)

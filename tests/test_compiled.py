@@ -1,0 +1,91 @@
+"""Compile once per shape: ``simulate`` reuses its compiled rollout (counted by JAX's own compile events)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+import jax
+import numpy as np
+
+import trafficjax as tj
+from trafficjax import compiled
+from trafficjax.control.registry import make_controller
+
+SCENARIO, HORIZON_S = "merge_2to1", 120.0
+
+
+@contextlib.contextmanager
+def backend_compiles():
+    """Count XLA backend compilations (every jit, ours or JAX's own) inside the block."""
+    events = []
+
+    def listen(event, duration_s, **_):
+        if event == "/jax/core/compile/backend_compile_duration":
+            events.append(duration_s)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield events
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def run(**kwargs):
+    return tj.simulate(SCENARIO, horizon_s=HORIZON_S, **{"seeds": 3, **kwargs}).measures
+
+
+def test_same_shape_compiles_once_other_shapes_and_controllers_compile():
+    compiled.clear()
+    first = run(controller="fixed-speed:60")
+    base = compiled.stats["compiles"]
+    with backend_compiles() as events:
+        second = run(controller="fixed-speed:60")
+        half = run(compliance=0.5, seed=7, controller="fixed-speed:60")  # dynamic values: same executable
+    assert events == [] and compiled.stats["compiles"] == base
+    for name in first:
+        np.testing.assert_array_equal(first[name], second[name])
+    assert not np.array_equal(half["TTS"], first["TTS"])
+    run(seeds=4, controller="fixed-speed:60")  # another batch shape
+    run(controller="fixed-speed:80")  # another controller program
+    assert compiled.stats["compiles"] == base + 2
+    compiled.clear()  # a fresh compile gives the very numbers the reused executable gave
+    fresh = run(compliance=0.5, seed=7, controller="fixed-speed:60")
+    for name in half:
+        np.testing.assert_array_equal(half[name], fresh[name])
+
+
+def test_cache_is_bounded(monkeypatch):
+    compiled.clear()
+    monkeypatch.setattr(compiled, "MAX_ENTRIES", 1)
+    run(seeds=1)
+    run(seeds=2)
+    assert len(compiled._CACHE) == 1
+    before = compiled.stats["compiles"]
+    run(seeds=1)  # the older one was dropped
+    assert compiled.stats["compiles"] == before + 1
+
+
+def test_topology_is_compared_by_content():
+    a, b = (tj.CTM.build_network(tj.load_scenario(SCENARIO)).topo for _ in range(2))
+    assert a is not b and compiled.topology_fingerprint(a) == compiled.topology_fingerprint(b)
+    other = tj.CTM.build_network(tj.load_scenario("single_segment")).topo
+    assert compiled.topology_fingerprint(other) != compiled.topology_fingerprint(a)
+
+
+def test_a_checkpoint_path_keys_on_its_modification_time(tmp_path):
+    policy = tmp_path / "run"
+    policy.mkdir()
+    (policy / "state").write_text("a")
+    first = compiled.controller_key(f"dqn:{policy}")
+    assert compiled.controller_key(f"dqn:{policy}") == first
+    (policy / "state2").write_text("b")
+    os.utime(policy / "state2", ns=(first[2] + 10**9, first[2] + 10**9))
+    assert compiled.controller_key(f"dqn:{policy}") != first
+    assert compiled.controller_key("no-control") == ("spec", "no-control", None)
+
+
+def test_a_controller_object_keys_by_identity():
+    ctrl = make_controller("no-control")
+    assert compiled.controller_key(ctrl) == ("object", ctrl)
+    assert compiled.controller_key(make_controller("no-control")) != compiled.controller_key(ctrl)

@@ -1,0 +1,110 @@
+"""Compile once per shape: a bounded in-process cache of compiled batched rollouts.
+
+``simulate`` (and everything built on it: ``compare``, ``ablate``, ``evaluate``, the studies)
+asks ``run_compiled`` for its rollout. The executable is reused when the call has the same
+
+- model and controller (the same ``Controller`` object, or the same ``"NAME:ARG"`` spec; a spec
+  whose argument is a file or directory, such as ``dqn:PATH``, also keys on its modification
+  time, so a rewritten checkpoint compiles afresh),
+- horizon and ``record`` flag,
+- network topology (cells, junctions, origins, ... compared by content) and time settings,
+- shapes and dtypes of every dynamic parameter, of the demand and of the batch of keys,
+- and local devices.
+
+Dynamic network parameters (free speed, capacities, compliance, ...) and the demand knots are
+arguments of the executable, so changing them reuses it. The cache holds at most ``MAX_ENTRIES``
+executables (least recently used dropped first; ``clear()`` empties it); ``stats`` counts
+compilations and reuses.
+"""
+
+from __future__ import annotations
+
+import collections
+import hashlib
+import os
+import weakref
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from trafficjax.control.base import Controller
+from trafficjax.model import Model
+from trafficjax.network import Demand, Network, Topology
+from trafficjax.rollout import batched_rollout, compiler_options
+
+MAX_ENTRIES = 32  # compiled rollouts kept per process (each ~1–5 MiB of code and constants)
+_CACHE: collections.OrderedDict[tuple, tuple[Any, Topology, Any]] = collections.OrderedDict()
+stats = {"compiles": 0, "hits": 0}
+_FINGERPRINTS: weakref.WeakKeyDictionary[Topology, str] = weakref.WeakKeyDictionary()
+
+
+def topology_fingerprint(topo: Topology) -> str:
+    """A digest of every field of ``topo`` (arrays by dtype, shape and bytes), memoised per object."""
+    known = _FINGERPRINTS.get(topo)
+    if known is None:
+        digest = hashlib.blake2b(digest_size=16)
+        for name, value in vars(topo).items():
+            digest.update(name.encode())
+            if isinstance(value, np.ndarray):
+                digest.update(f"{value.dtype}{value.shape}".encode() + np.ascontiguousarray(value).tobytes())
+            else:
+                digest.update(repr(value).encode())
+        known = _FINGERPRINTS[topo] = digest.hexdigest()
+    return known
+
+
+def controller_key(spec: str | Controller) -> tuple:
+    """What identifies a controller's program: the object itself, or its spec string (with the
+    modification time of a file or directory the spec names)."""
+    if isinstance(spec, Controller):
+        return ("object", spec)
+    arg = str(spec).partition(":")[2]
+    path = Path(arg) if arg else None
+    stamp = None
+    if path is not None and path.exists():
+        files = [path, *path.iterdir()] if path.is_dir() else [path]
+        stamp = max(os.stat(f).st_mtime_ns for f in files)
+    return ("spec", str(spec), stamp)
+
+
+def _shapes(tree) -> tuple:
+    """Tree structure (static fields included) and each leaf's shape, dtype and weak type."""
+    leaves, treedef = jax.tree.flatten(tree)
+    avals = tuple((np.shape(x), str(getattr(x, "dtype", type(x))), getattr(x, "weak_type", False)) for x in leaves)
+    return str(treedef), avals
+
+
+def _key(model: Model, controller: tuple, horizon_s: float, record: bool, net: Network, demand: Demand, keys) -> tuple:
+    dynamic = net.replace(topo=None)
+    devices = tuple(d.id for d in jax.local_devices())
+    layout = (_shapes(dynamic), _shapes(demand), demand.poisson, np.shape(keys), str(keys.dtype))
+    return (model, controller, float(horizon_s), record, topology_fingerprint(net.topo), net.sim, layout, devices)
+
+
+def run_compiled(
+    model: Model, controller: Controller, horizon_s: float, net: Network, demand: Demand, keys, *, record=False, key=()
+):
+    """``batched_rollout(model, controller, horizon_s, record=record)(net, demand, keys)`` from a
+    cached executable (compiled with ``rollout.compiler_options()`` on a miss). ``key`` identifies
+    the controller's program (``controller_key(spec)``); by default the controller object."""
+    cache_key = _key(model, key or controller_key(controller), horizon_s, record, net, demand, keys)
+    entry = _CACHE.get(cache_key)
+    if entry is None:
+        run = batched_rollout(model, controller, horizon_s, record=record)
+        executable = run.lower(net, demand, keys).compile(compiler_options=compiler_options())
+        entry = _CACHE[cache_key] = (executable, net.topo, controller)  # the controller keeps its key alive
+        stats["compiles"] += 1
+        while len(_CACHE) > MAX_ENTRIES:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(cache_key)
+        stats["hits"] += 1
+    executable, topo, _ = entry
+    return executable(net.replace(topo=topo), demand, keys)  # the same topology, the object it was compiled with
+
+
+def clear() -> None:
+    """Drop every cached executable (``stats`` keep counting)."""
+    _CACHE.clear()
