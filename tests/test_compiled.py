@@ -11,6 +11,7 @@ import numpy as np
 import trafficjax as tj
 from trafficjax import compiled
 from trafficjax.control.registry import make_controller
+from trafficjax.scenario.compile import compile_network
 
 SCENARIO, HORIZON_S = "merge_2to1", 120.0
 
@@ -67,7 +68,8 @@ def test_cache_is_bounded(monkeypatch):
 
 
 def test_topology_is_compared_by_content():
-    a, b = (tj.CTM.build_network(tj.load_scenario(SCENARIO)).topo for _ in range(2))
+    sc = tj.load_scenario(SCENARIO)
+    a, b = (compile_network(sc.spec, sc.source).topo for _ in range(2))
     assert a is not b and compiled.topology_fingerprint(a) == compiled.topology_fingerprint(b)
     other = tj.CTM.build_network(tj.load_scenario("single_segment")).topo
     assert compiled.topology_fingerprint(other) != compiled.topology_fingerprint(a)
@@ -89,3 +91,15 @@ def test_a_controller_object_keys_by_identity():
     ctrl = make_controller("no-control")
     assert compiled.controller_key(ctrl) == ("object", ctrl)
     assert compiled.controller_key(make_controller("no-control")) != compiled.controller_key(ctrl)
+
+
+def test_an_unchanged_scenario_file_is_parsed_once(tmp_path):
+    from trafficjax.scenario.load import _DATA
+
+    path = tmp_path / "s.yaml"
+    text = (_DATA / "single_segment.yaml").read_text()
+    path.write_text(text)
+    first = tj.load_scenario(path)
+    assert tj.load_scenario(path) is first
+    path.write_text(text.replace("single_segment", "single_segment_copy", 1))
+    assert tj.load_scenario(path) is not first
