@@ -21,12 +21,11 @@ import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from trafficjax.control.base import Control, Controller, cell_speed_limits
+from trafficjax.control.base import Control, Controller
 from trafficjax.control.registry import make_controller
-from trafficjax.observe import Observation, initial_observation
+from trafficjax.observe import Observation
 from trafficjax.rollout import seed_keys
 from trafficjax.scenario.load import Scenario, load_scenario
 from trafficjax.sumo import require_sumo, sumo_binary
@@ -35,6 +34,24 @@ from trafficjax.sumo.export import STEP_LENGTH_S, Export, export
 from trafficjax.sumo.measures import read_summary
 
 GREEN_PULSE_S = 2.0  # one-car-per-green metering
+_JITTED: dict[str, object] = {}  # controller spec -> jitted act (a crosscheck runs each spec many times)
+
+
+def _jitted_act(spec: str | Controller, ctrl: Controller):
+    """``act(net, obs, cstate, key_data)`` jitted once per controller spec in this process."""
+
+    def act(net, obs, cstate, key_data):
+        return ctrl.act(net, obs, cstate, jax.random.wrap_key_data(key_data))
+
+    if not isinstance(spec, str):
+        return jax.jit(act)
+    return _JITTED.setdefault(spec, jax.jit(act))
+
+
+def _observation(time_s, density, speed, inflow, outflow, queue, demand) -> Observation:
+    """An ``Observation`` of host arrays (float32), as ``observe`` builds it inside the rollout."""
+    f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
+    return Observation(f32(time_s), f32(density), f32(speed), f32(inflow), f32(outflow), f32(queue), f32(demand))
 
 
 @dataclasses.dataclass
@@ -158,7 +175,11 @@ def run_episode(
     free_kmh = np.minimum(np.asarray(net.free_speed_kmh), np.asarray(net.posted_limit_kmh)).astype(np.float64)
     saturation = np.asarray(net.capacity_vphpl * net.lanes)[topo.signal_cell]
     k_control = jax.random.split(seed_keys(seed, episode + 1)[episode], 3)[2]
-    act = jax.jit(lambda obs, cstate, key: ctrl.act(net, obs, cstate, key))
+    control_keys = np.asarray(
+        jax.random.key_data(jax.vmap(lambda j: jax.random.fold_in(k_control, j))(np.arange(n_int)))
+    )
+    act = _jitted_act(controller, ctrl)
+    group_of_cell = np.asarray(topo.cell_group)
     out = Path(workdir)
     cmd = [sumo_binary("sumo"), "-c", str(ex.config), "--seed", str(seed * 1000 + episode)]
     cmd += ["--tripinfo-output", str(out / "tripinfo.xml"), "--summary-output", str(out / "summary.xml")]
@@ -173,12 +194,13 @@ def run_episode(
         edge_speed = ex.layout.edge_speed_mps
         applied = np.full(topo.n_cells, np.inf)
         cstate = ctrl.init(net)
-        obs = initial_observation(net, jnp.zeros(topo.n_cells), jnp.zeros(topo.n_origins))
+        zeros_c, zeros_o = np.zeros(topo.n_cells), np.zeros(topo.n_origins)
+        obs = _observation(0.0, zeros_c, free_kmh, zeros_c, zeros_c, zeros_o, zeros_o)
         signal_shown: list[bool | None] = [None] * topo.n_signals
         history = []
         for j in range(n_int):
-            control, cstate = act(obs, cstate, jax.random.fold_in(k_control, j))
-            limits = np.asarray(cell_speed_limits(net, control), np.float64)
+            control, cstate = act(net, obs, cstate, control_keys[j])
+            limits = np.append(np.asarray(control.speed_limit_kmh, np.float64), np.inf)[group_of_cell]
             ratio = np.minimum(limits, free_kmh) / free_kmh  # share of the speed in force
             for c in np.flatnonzero(ratio != applied):
                 for e in cell_edges[c]:
@@ -213,16 +235,13 @@ def run_episode(
                 queue[origin_of(vid)] += 1
             loaded = cells.vht > 1e-9
             speed = np.where(loaded, cells.vkt / np.where(loaded, cells.vht, 1.0), free_kmh)
-            obs = Observation(
-                time_s=jnp.float32(k_end * ex.step_length_s),
-                density_vpkmpl=jnp.asarray(cells.vehicles() / lane_km, jnp.float32),
-                speed_kmh=jnp.asarray(speed, jnp.float32),
-                inflow_vph=jnp.asarray(cells.inflow * 3600.0 / dur_s, jnp.float32),
-                outflow_vph=jnp.asarray(cells.outflow * 3600.0 / dur_s, jnp.float32),
-                queue_veh=jnp.asarray(queue, jnp.float32),
-                demand_vph=jnp.asarray(ex.counts[j] * 3600.0 / dur_s, jnp.float32),
+            per_hour = 3600.0 / dur_s
+            density = cells.vehicles() / lane_km
+            inflow, outflow = cells.inflow * per_hour, cells.outflow * per_hour
+            obs = _observation(
+                k_end * ex.step_length_s, density, speed, inflow, outflow, queue, ex.counts[j] * per_hour
             )
-            history.append((speed, cells.vehicles() / lane_km, cells.outflow * 3600.0 / dur_s))
+            history.append((speed, density, outflow))
     finally:
         libsumo.close()
     wall = time.perf_counter() - t0
