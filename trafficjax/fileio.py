@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-MAX_FILE_BYTES = 16 * 2**20  # scenario and metadata files larger than this are refused
+MAX_FILE_BYTES = 8 * 2**20  # scenario and metadata files larger than this are refused
 MAX_DEPTH = 64  # nesting of mappings and lists in a YAML/JSON file
 
 
@@ -124,20 +124,26 @@ def read_json(path: str | Path, max_bytes: int = MAX_FILE_BYTES):
         raise FileFormatError(f"{path}: nested too deeply") from None
 
 
-class _StrictLoader(yaml.SafeLoader):
+_FAST = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's parser where installed (≈ 3× faster)
+
+
+class _StrictLoader(_FAST):
     """Safe YAML with duplicate mapping keys refused and nesting limited to ``MAX_DEPTH``."""
 
-    depth = 0
-
-    def compose_node(self, parent, index):
-        self.depth += 1
-        try:
-            if self.depth > MAX_DEPTH:
-                mark = self.peek_event().start_mark
-                raise FileFormatError(f"line {mark.line + 1}: nested deeper than {MAX_DEPTH} levels")
-            return super().compose_node(parent, index)
-        finally:
-            self.depth -= 1
+    def get_single_data(self):
+        root = self.get_single_node()
+        if root is None:
+            return None
+        stack = [(root, 1)]  # iterative, so a deep document cannot exhaust the Python stack
+        while stack:
+            node, depth = stack.pop()
+            if depth > MAX_DEPTH:
+                raise FileFormatError(f"line {node.start_mark.line + 1}: nested deeper than {MAX_DEPTH} levels")
+            if isinstance(node, yaml.SequenceNode):
+                stack.extend((child, depth + 1) for child in node.value)
+            elif isinstance(node, yaml.MappingNode):
+                stack.extend((child, depth + 1) for pair in node.value for child in pair)
+        return self.construct_document(root)
 
     def construct_mapping(self, node, deep=False):
         seen = set()

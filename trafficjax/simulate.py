@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
+import time
 
 import jax
 import numpy as np
@@ -10,6 +12,7 @@ import numpy as np
 from trafficjax import compiled
 from trafficjax.control.base import Controller
 from trafficjax.control.registry import make_controller
+from trafficjax.cost import LONG_CELL_STEPS, estimate_run
 from trafficjax.errors import ConfigError
 from trafficjax.metrics import MEASURES
 from trafficjax.model import Model
@@ -74,6 +77,21 @@ class SimulationResult:
         return self.table()
 
 
+def _phases(enabled: bool, headline: str):
+    """``say(phase)``: print ``headline`` now and each phase with its seconds (stderr), if enabled."""
+    start = [time.perf_counter()]
+    if enabled:
+        print(f"{headline}; running…", file=sys.stderr, flush=True)
+
+    def say(phase: str) -> None:
+        now = time.perf_counter()
+        if enabled:
+            print(f"  {phase} in {now - start[0]:.1f} s", file=sys.stderr, flush=True)
+        start[0] = now
+
+    return say
+
+
 def simulate(
     scenario: str | Scenario,
     model: str | Model = "ctm",
@@ -84,6 +102,7 @@ def simulate(
     record: bool = False,
     seed: int = 0,
     compliance: float = 1.0,
+    progress: bool = False,
 ) -> SimulationResult:
     """Run ``seeds`` episodes in one jitted, vmapped call and return their measures.
 
@@ -101,6 +120,10 @@ def simulate(
         demand: demand pattern name; the scenario's default if None.
         record: also return per-step density, speed and flow of every cell.
         compliance: share of drivers obeying speed limits (0 … 1).
+        progress: print the cost estimate and the compile and run times (stderr) for long runs.
+
+    A run whose estimated memory or work is over budget (``trafficjax.cost``) is refused before
+    anything is compiled.
 
     Example:
         >>> result = simulate("merge_2to1", seeds=2)  # doctest: +SKIP
@@ -118,8 +141,12 @@ def simulate(
     pattern = demand or sc.spec.demand.default
     dem = sc.demand(pattern)
     horizon = float(horizon_s if horizon_s is not None else sc.spec.simulation.horizon_s)
+    cost = estimate_run(net, dem, horizon, seeds, record).check(sc.source)
+    say = _phases(progress and cost.cell_steps > LONG_CELL_STEPS, f"simulate {sc.name}: {cost.describe()}")
     keys = seed_keys(seed, seeds)
     episode = compiled.run_compiled(mdl, ctrl, horizon, net, dem, keys, record=record, key=ctrl_key)  # once per shape
+    episode = jax.block_until_ready(episode)
+    say("ran (compile included unless cached)")
     measures = {k: np.asarray(v) for k, v in episode.measures.items()}
     trajectory = None
     if record:

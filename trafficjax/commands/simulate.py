@@ -26,17 +26,15 @@ def run(args) -> int:
     from trafficjax.plots import space_time_density
 
     scenario = load_scenario(args.scenario)
-    result = simulate(
-        scenario,
+    common = dict(
         model=args.model,
         controller=args.controller,
-        seeds=args.seeds,
         horizon_s=args.horizon,
         demand=args.demand,
-        record=args.plot is not None,
         seed=args.seed,
         compliance=args.compliance,
     )
+    result = simulate(scenario, seeds=args.seeds, progress=True, **common)
     print(result.table())
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -45,6 +43,8 @@ def run(args) -> int:
     if args.plot:
         title = f"{result.scenario} · {result.controller} · demand {result.demand} (seed {args.seed}, episode 0)"
         net = get_model(args.model).build_network(scenario)  # the model's cells (METANET: segments)
-        space_time_density(net, result.trajectory, args.plot, title=title)
+        # only the plotted episode is recorded: seed 0's key does not depend on the number of seeds
+        seed0 = simulate(scenario, seeds=1, record=True, **common)
+        space_time_density(net, seed0.trajectory, args.plot, title=title)
         print(f"wrote {args.plot}")
     return 0

@@ -134,7 +134,7 @@ def _topological_links(spec: ScenarioSpec, downstream: dict) -> list[str]:
     return order
 
 
-def _cells_per_link(spec: ScenarioSpec, source: str) -> dict[str, int]:
+def cells_per_link(spec: ScenarioSpec, source: str) -> dict[str, int]:
     """Split links into cells no shorter than v_f·dt (CFL; Daganzo 1994) and refuse otherwise."""
     sim = spec.simulation
     dt_h = sim.time_step_s / 3600.0
@@ -269,7 +269,7 @@ def compile_network(
         spec = spec.model_copy(update={"simulation": spec.simulation.model_copy(update=overrides)})
     upstream, downstream = _check_topology(spec, source)
     _check_time(spec, source)
-    counts = _cells_per_link(spec, source)
+    counts = cells_per_link(spec, source)
     links = {lk.id: lk for lk in spec.links}
     order = _topological_links(spec, downstream)
     cell_start, start = {}, 0

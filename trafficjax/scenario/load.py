@@ -10,10 +10,11 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from trafficjax.cost import estimate_spec
 from trafficjax.errors import ScenarioError
 from trafficjax.fileio import FileFormatError, parse_yaml, read_text
 from trafficjax.network import Demand, Network
-from trafficjax.scenario.compile import compile_demand, compile_network
+from trafficjax.scenario.compile import cells_per_link, compile_demand, compile_network
 from trafficjax.scenario.spec import ScenarioSpec
 
 _DATA = resources.files("trafficjax.scenario") / "data"
@@ -80,6 +81,8 @@ def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
                 msg = "required field is missing"
             lines.append(f"{where}: {msg}")
         raise ScenarioError("invalid scenario\n  " + "\n  ".join(lines), source=source) from None
+    cells = sum(cells_per_link(spec, source).values())
+    estimate_spec(spec, cells).check(source)  # refuse an episode that cannot fit before building arrays
     scenario = Scenario(spec=spec, source=source)
     scenario.network  # noqa: B018 - compile now so topology errors surface at load time
     for pattern in spec.demand.patterns:
