@@ -20,11 +20,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from trafficjax.errors import ConfigError
+
 MAX_FILE_BYTES = 8 * 2**20  # scenario and metadata files larger than this are refused
 MAX_DEPTH = 64  # nesting of mappings and lists in a YAML/JSON file
 
 
-class FileFormatError(ValueError):
+class FileFormatError(ConfigError):
     """A file that cannot be read as what it should be; the message names the file."""
 
 
