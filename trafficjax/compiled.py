@@ -9,6 +9,7 @@ asks ``run_compiled`` for its rollout. The executable is reused when the call ha
 - horizon and ``record`` flag,
 - network topology (cells, junctions, origins, ... compared by content) and time settings,
 - shapes and dtypes of every dynamic parameter, of the demand and of the batch of keys,
+- grid axes and grid size, for a ``vary`` call,
 - and local devices.
 
 Dynamic network parameters (free speed, capacities, compliance, ...) and the demand knots are
@@ -29,6 +30,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from trafficjax import vary
 from trafficjax.control.base import Controller
 from trafficjax.model import Model
 from trafficjax.network import Demand, Network, Topology
@@ -83,17 +85,40 @@ def _key(model: Model, controller: tuple, horizon_s: float, record: bool, net: N
     return (model, controller, float(horizon_s), record, topology_fingerprint(net.topo), net.sim, layout, devices)
 
 
+def _over_grid(run):
+    """``run(net, demand, keys)`` at every point of a grid (``vary.grid`` columns), one after another."""
+
+    def grid_run(net, demand, keys, points):
+        return jax.lax.map(lambda point: run(*vary.apply(net, demand, point), keys), points)
+
+    return jax.jit(grid_run)
+
+
 def run_compiled(
-    model: Model, controller: Controller, horizon_s: float, net: Network, demand: Demand, keys, *, record=False, key=()
+    model: Model,
+    controller: Controller,
+    horizon_s: float,
+    net: Network,
+    demand: Demand,
+    keys,
+    *,
+    record=False,
+    key=(),
+    points: dict | None = None,
 ):
     """``batched_rollout(model, controller, horizon_s, record=record)(net, demand, keys)`` from a
     cached executable (compiled with ``rollout.compiler_options()`` on a miss). ``key`` identifies
-    the controller's program (``controller_key(spec)``); by default the controller object."""
+    the controller's program (``controller_key(spec)``); by default the controller object.
+    With ``points`` (grid columns from ``vary.grid``, each (G,)) it runs every grid point and
+    every output gains a leading (G,) axis; the axis names and G are part of the cache key."""
     cache_key = _key(model, key or controller_key(controller), horizon_s, record, net, demand, keys)
+    cache_key += (None if points is None else _shapes(points),)
+    args = (net, demand, keys) if points is None else (net, demand, keys, points)
     entry = _CACHE.get(cache_key)
     if entry is None:
         run = batched_rollout(model, controller, horizon_s, record=record)
-        executable = run.lower(net, demand, keys).compile(compiler_options=compiler_options())
+        run = run if points is None else _over_grid(run)
+        executable = run.lower(*args).compile(compiler_options=compiler_options())
         entry = _CACHE[cache_key] = (executable, net.topo, controller)  # the controller keeps its key alive
         stats["compiles"] += 1
         while len(_CACHE) > MAX_ENTRIES:
@@ -102,7 +127,7 @@ def run_compiled(
         _CACHE.move_to_end(cache_key)
         stats["hits"] += 1
     executable, topo, _ = entry
-    return executable(net.replace(topo=topo), demand, keys)  # the same topology, the object it was compiled with
+    return executable(net.replace(topo=topo), *args[1:])  # the same topology, the object it was compiled with
 
 
 def clear() -> None:

@@ -10,6 +10,7 @@ import jax
 import numpy as np
 
 from trafficjax import compiled
+from trafficjax import vary as varying
 from trafficjax.control.base import Controller
 from trafficjax.control.registry import make_controller
 from trafficjax.cost import LONG_CELL_STEPS, estimate_run
@@ -37,7 +38,11 @@ def get_model(name: str | Model) -> Model:
 
 @dataclasses.dataclass
 class SimulationResult:
-    """Measures per seed (name → (seeds,) array) and, if recorded, the per-step trajectory."""
+    """Measures per seed (name → (seeds,) array) and, if recorded, the per-step trajectory.
+
+    A ``vary`` run has ``grid`` (one label per point, e.g. ``{"compliance": 0.5}``), measures
+    (points, seeds) and trajectories (points, seeds, T, C); ``at(i)`` is the result of point i.
+    """
 
     scenario: str
     model: str
@@ -46,6 +51,16 @@ class SimulationResult:
     seeds: int
     measures: dict[str, np.ndarray]
     trajectory: object | None = None  # rollout.Trajectory of numpy arrays (seeds, T, C)
+    grid: list[dict[str, float]] | None = None  # labels of the grid points of a ``vary`` run
+
+    def at(self, i: int) -> SimulationResult:
+        """Grid point ``i`` of a ``vary`` run as a result of its own."""
+        if self.grid is None:
+            raise ConfigError("at(i) needs a result of simulate(..., vary=...)")
+        pick = lambda x: x[i]  # noqa: E731
+        trajectory = None if self.trajectory is None else jax.tree.map(pick, self.trajectory)
+        fields = (self.scenario, self.model, self.controller, self.demand, self.seeds)
+        return SimulationResult(*fields, {k: v[i] for k, v in self.measures.items()}, trajectory)
 
     def summary(self) -> dict[str, dict]:
         """Mean, std and values of every measure (JSON-ready)."""
@@ -55,17 +70,16 @@ class SimulationResult:
         }
 
     def to_json(self) -> dict:
-        return {
-            "scenario": self.scenario,
-            "model": self.model,
-            "controller": self.controller,
-            "demand": self.demand,
-            "seeds": self.seeds,
-            "measures": self.summary(),
-        }
+        head = {k: getattr(self, k) for k in ("scenario", "model", "controller", "demand", "seeds")}
+        if self.grid is not None:
+            return {**head, "grid": [{"point": p, "measures": self.at(i).summary()} for i, p in enumerate(self.grid)]}
+        return {**head, "measures": self.summary()}
 
     def table(self) -> str:
-        """Plain-text table: measure, unit, mean ± std over seeds."""
+        """Plain-text table: measure, unit, mean ± std over seeds (one block per grid point)."""
+        if self.grid is not None:
+            blocks = [self.at(i).table().replace("\n", f" · {_label(p)}\n", 1) for i, p in enumerate(self.grid)]
+            return "\n\n".join(blocks)
         head = f"{self.scenario} · {self.model} · {self.controller} · demand {self.demand} · {self.seeds} seeds"
         rows = [head, "-" * len(head)]
         for name, v in self.measures.items():
@@ -92,6 +106,10 @@ def _phases(enabled: bool, headline: str):
     return say
 
 
+def _label(point: dict[str, float]) -> str:
+    return ", ".join(f"{k} {v:g}" for k, v in point.items())
+
+
 def simulate(
     scenario: str | Scenario,
     model: str | Model = "ctm",
@@ -103,6 +121,7 @@ def simulate(
     seed: int = 0,
     compliance: float = 1.0,
     progress: bool = False,
+    vary: dict | None = None,
 ) -> SimulationResult:
     """Run ``seeds`` episodes in one jitted, vmapped call and return their measures.
 
@@ -121,9 +140,11 @@ def simulate(
         record: also return per-step density, speed and flow of every cell.
         compliance: share of drivers obeying speed limits (0 … 1).
         progress: print the cost estimate and the compile and run times (stderr) for long runs.
+        vary: a grid over parameters, run with every seed in one compiled call (``trafficjax.vary``):
+            ``{"compliance": [...], "demand_scale": [...], "capacity_vphpl": {link: [...]}}``.
 
     A run whose estimated memory or work is over budget (``trafficjax.cost``) is refused before
-    anything is compiled.
+    anything is compiled (a grid counts as points × seeds episodes).
 
     Example:
         >>> result = simulate("merge_2to1", seeds=2)  # doctest: +SKIP
@@ -141,14 +162,20 @@ def simulate(
     pattern = demand or sc.spec.demand.default
     dem = sc.demand(pattern)
     horizon = float(horizon_s if horizon_s is not None else sc.spec.simulation.horizon_s)
-    cost = estimate_run(net, dem, horizon, seeds, record).check(sc.source)
+    labels = points = None
+    if vary is not None:
+        if "capacity_vphpl" in vary and mdl.name != "ctm":
+            raise ConfigError(f"vary['capacity_vphpl'] sets the CTM's triangular FD; model {mdl.name!r} has its own")
+        labels, points = varying.grid(varying.axes(vary, net))
+    episodes = seeds * (1 if labels is None else len(labels))
+    cost = estimate_run(net, dem, horizon, episodes, record).check(sc.source)
     say = _phases(progress and cost.cell_steps > LONG_CELL_STEPS, f"simulate {sc.name}: {cost.describe()}")
     keys = seed_keys(seed, seeds)
-    episode = compiled.run_compiled(mdl, ctrl, horizon, net, dem, keys, record=record, key=ctrl_key)  # once per shape
+    episode = compiled.run_compiled(mdl, ctrl, horizon, net, dem, keys, record=record, key=ctrl_key, points=points)
     episode = jax.block_until_ready(episode)
     say("ran (compile included unless cached)")
     measures = {k: np.asarray(v) for k, v in episode.measures.items()}
     trajectory = None
     if record:
         trajectory = jax.tree.map(np.asarray, episode.trajectory)
-    return SimulationResult(sc.name, mdl.name, ctrl.name, pattern, seeds, measures, trajectory)
+    return SimulationResult(sc.name, mdl.name, ctrl.name, pattern, seeds, measures, trajectory, labels)

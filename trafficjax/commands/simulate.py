@@ -15,6 +15,13 @@ def add_parser(sub):
     p.add_argument("--horizon", type=float, default=None, help="episode length in s (default: scenario's)")
     p.add_argument("--demand", default=None, help="demand pattern (default: scenario's default)")
     p.add_argument("--compliance", type=float, default=1.0, help="share obeying speed limits (default: 1)")
+    p.add_argument(
+        "--vary",
+        action="append",
+        default=None,
+        metavar="NAME=V1,V2",
+        help="run a grid in one compiled call: compliance=..., demand_scale=..., capacity_vphpl.LINK=... (repeatable)",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the measures as JSON here")
     p.add_argument("--plot", type=Path, default=None, help="write a mainline space-time density plot here")
     return p
@@ -24,6 +31,7 @@ def run(args) -> int:
     from trafficjax import get_model, load_scenario, simulate
     from trafficjax.fileio import write_json
     from trafficjax.plots import space_time_density
+    from trafficjax.vary import parse_cli
 
     scenario = load_scenario(args.scenario)
     common = dict(
@@ -33,6 +41,7 @@ def run(args) -> int:
         demand=args.demand,
         seed=args.seed,
         compliance=args.compliance,
+        vary=parse_cli(args.vary) if args.vary else None,
     )
     result = simulate(scenario, seeds=args.seeds, progress=True, **common)
     print(result.table())
@@ -45,6 +54,7 @@ def run(args) -> int:
         net = get_model(args.model).build_network(scenario)  # the model's cells (METANET: segments)
         # only the plotted episode is recorded: seed 0's key does not depend on the number of seeds
         seed0 = simulate(scenario, seeds=1, record=True, **common)
-        space_time_density(net, seed0.trajectory, args.plot, title=title)
+        first = seed0 if seed0.grid is None else seed0.at(0)  # a grid: its first point
+        space_time_density(net, first.trajectory, args.plot, title=title)
         print(f"wrote {args.plot}")
     return 0

@@ -124,9 +124,10 @@ def ablate(scenario, policy: str, compliances, *, model="ctm", seeds=5, demand=N
     sc = load_scenario(scenario)
     pattern = demand or sc.spec.demand.default
     values = {"no-control": simulate(sc, model=model, seeds=seeds, horizon_s=horizon_s, demand=pattern).measures}
-    for c in levels:
-        r = simulate(sc, model=model, controller=policy, seeds=seeds, horizon_s=horizon_s, demand=pattern, compliance=c)
-        values[f"compliance {c:g}"] = r.measures
+    shares = {"compliance": levels}  # every share × every seed in one compiled call
+    grid = simulate(sc, model=model, controller=policy, seeds=seeds, horizon_s=horizon_s, demand=pattern, vary=shares)
+    for i, c in enumerate(levels):
+        values[f"compliance {c:g}"] = grid.at(i).measures
     title = f"{sc.name} · {model} · {policy} · demand {pattern} · {seeds} seeds, by compliance share"
     return Table(columns=list(values), values=values, title=title)
 
