@@ -7,10 +7,22 @@ import importlib
 import sys
 
 from trafficjax.compile_cache import enable_compile_cache
-from trafficjax.errors import ConfigError, Interrupted, ScenarioError
+from trafficjax.errors import ConfigError, Interrupted, ScenarioError, SweepError
 
 # Modules under trafficjax.commands, each with ``add_parser(subparsers)`` and ``run(args)``.
-COMMANDS = ["simulate", "train", "evaluate", "fd", "experiment", "compare", "ablate", "reproduce", "import_osm", "sumo"]
+COMMANDS = [
+    "simulate",
+    "train",
+    "evaluate",
+    "fd",
+    "experiment",
+    "compare",
+    "ablate",
+    "reproduce",
+    "import_osm",
+    "sumo",
+    "sweep",
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"trafficjax: warning: {exc}; running without it", file=sys.stderr)
     try:
         return args.run(args) or 0
-    except (ScenarioError, ConfigError, FileNotFoundError) as exc:  # bad input; anything else is a bug
+    except (ScenarioError, SweepError, ConfigError, FileNotFoundError) as exc:  # bad input; anything else is a bug
         message = str(exc).replace("\n", " ")
         print(f"trafficjax {args.command}: error: {message}", file=sys.stderr)
         return 2

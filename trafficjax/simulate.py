@@ -110,6 +110,13 @@ def _label(point: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:g}" for k, v in point.items())
 
 
+def shard_episodes(seeds: int, index: int, count: int) -> tuple[int, int]:
+    """Episodes ``[lo, hi)`` of shard ``index`` of ``count``: sizes differ by at most one."""
+    if not 0 <= index < count <= seeds:
+        raise ConfigError(f"shard {index} of {count} needs 0 <= index < count <= seeds ({seeds})")
+    return index * seeds // count, (index + 1) * seeds // count
+
+
 def simulate(
     scenario: str | Scenario,
     model: str | Model = "ctm",
@@ -122,6 +129,7 @@ def simulate(
     compliance: float = 1.0,
     progress: bool = False,
     vary: dict | None = None,
+    shard: tuple[int, int] | None = None,
 ) -> SimulationResult:
     """Run ``seeds`` episodes in one jitted, vmapped call and return their measures.
 
@@ -142,6 +150,8 @@ def simulate(
         progress: print the cost estimate and the compile and run times (stderr) for long runs.
         vary: a grid over parameters, run with every seed in one compiled call (``trafficjax.vary``):
             ``{"compliance": [...], "demand_scale": [...], "capacity_vphpl": {link: [...]}}``.
+        shard: ``(i, n)`` runs only the i-th of n near-equal slices of the episodes, with the keys
+            they have in the whole batch (``shard_episodes``); for a batch split over processes.
 
     A run whose estimated memory or work is over budget (``trafficjax.cost``) is refused before
     anything is compiled (a grid counts as points × seeds episodes).
@@ -162,6 +172,10 @@ def simulate(
     pattern = demand or sc.spec.demand.default
     dem = sc.demand(pattern)
     horizon = float(horizon_s if horizon_s is not None else sc.spec.simulation.horizon_s)
+    first = 0
+    if shard is not None:
+        first, last = shard_episodes(seeds, *shard)
+        seeds = last - first
     labels = points = None
     if vary is not None:
         if "capacity_vphpl" in vary and mdl.name != "ctm":
@@ -170,7 +184,7 @@ def simulate(
     episodes = seeds * (1 if labels is None else len(labels))
     cost = estimate_run(net, dem, horizon, episodes, record).check(sc.source)
     say = _phases(progress and cost.cell_steps > LONG_CELL_STEPS, f"simulate {sc.name}: {cost.describe()}")
-    keys = seed_keys(seed, seeds)
+    keys = seed_keys(seed, first + seeds)[first:]
     episode = compiled.run_compiled(mdl, ctrl, horizon, net, dem, keys, record=record, key=ctrl_key, points=points)
     episode = jax.block_until_ready(episode)
     say("ran (compile included unless cached)")

@@ -50,20 +50,24 @@ def write_comparison(comparison, out: Path) -> dict:
     return paths
 
 
-def run(args) -> int:
+def compare_options(args, *, progress=None):
+    """The ``Comparison`` this command's options ask for (also a sweep trial's job)."""
     from trafficjax.experiments.compare import compare, find_policies
 
-    policies = find_policies(args.policies or args.out)
-    comparison = compare(
+    return compare(
         args.scenario,
         args.controllers,
         model=args.model,
         seeds=args.seeds,
         demand=args.demand,
         horizon_s=args.horizon,
-        policies=policies,
-        progress=lambda name: print(f"  {name} …"),
+        policies=find_policies(args.policies or args.out),
+        progress=progress,
     )
+
+
+def run(args) -> int:
+    comparison = compare_options(args, progress=lambda name: print(f"  {name} …"))
     print(comparison.table.to_markdown())
     paths = write_comparison(comparison, args.out)
     print(f"best by TTS: {paths['best']}; wrote {args.out}")

@@ -12,17 +12,23 @@ def add_parser(sub):
     return p
 
 
-def run(args) -> int:
+def evaluate_policy(checkpoint, *, demand=None, seeds=5, compliance=1.0):
+    """The checkpoint's greedy policy and no control on the same seeds: two ``SimulationResult``s."""
     from trafficjax import simulate
     from trafficjax.dqn.checkpoint import load_meta
     from trafficjax.dqn.config import REGIMES
 
-    meta = load_meta(args.checkpoint)
+    meta = load_meta(checkpoint)
     env = meta["config"].env
-    demand = args.demand or REGIMES[meta["regime"]]["eval_demand"]
-    common = dict(model=env.model, seeds=args.seeds, horizon_s=env.horizon_s, demand=demand, compliance=args.compliance)
-    policy = simulate(env.scenario, controller=f"dqn:{args.checkpoint}", **common)
+    demand = demand or REGIMES[meta["regime"]]["eval_demand"]
+    common = dict(model=env.model, seeds=seeds, horizon_s=env.horizon_s, demand=demand, compliance=compliance)
+    policy = simulate(env.scenario, controller=f"dqn:{checkpoint}", **common)
     base = simulate(env.scenario, controller="no-control", **common)
+    return policy, base
+
+
+def run(args) -> int:
+    policy, base = evaluate_policy(args.checkpoint, demand=args.demand, seeds=args.seeds, compliance=args.compliance)
     print(policy.table())
     print()
     print(f"{'change vs no-control':<20}")

@@ -27,23 +27,35 @@ def add_parser(sub):
     return p
 
 
-def run(args) -> int:
-    from trafficjax import get_model, load_scenario, simulate
-    from trafficjax.fileio import write_json
-    from trafficjax.plots import space_time_density
+def simulate_options(args, *, seeds: int | None = None, record: bool = False, progress: bool = False, shard=None):
+    """The ``SimulationResult`` this command's options ask for (``seeds`` overrides ``--seeds``;
+    ``shard``: a slice of the episodes, see ``simulate``). Also a sweep trial's job."""
+    from trafficjax import simulate
     from trafficjax.vary import parse_cli
 
-    scenario = load_scenario(args.scenario)
-    common = dict(
+    return simulate(
+        args.scenario,
         model=args.model,
         controller=args.controller,
+        seeds=args.seeds if seeds is None else seeds,
         horizon_s=args.horizon,
         demand=args.demand,
+        record=record,
         seed=args.seed,
         compliance=args.compliance,
+        progress=progress,
         vary=parse_cli(args.vary) if args.vary else None,
+        shard=shard,
     )
-    result = simulate(scenario, seeds=args.seeds, progress=True, **common)
+
+
+def run(args) -> int:
+    from trafficjax import get_model, load_scenario
+    from trafficjax.fileio import write_json
+    from trafficjax.plots import space_time_density
+
+    scenario = args.scenario = load_scenario(args.scenario)
+    result = simulate_options(args, progress=True)
     print(result.table())
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -53,7 +65,7 @@ def run(args) -> int:
         title = f"{result.scenario} · {result.controller} · demand {result.demand} (seed {args.seed}, episode 0)"
         net = get_model(args.model).build_network(scenario)  # the model's cells (METANET: segments)
         # only the plotted episode is recorded: seed 0's key does not depend on the number of seeds
-        seed0 = simulate(scenario, seeds=1, record=True, **common)
+        seed0 = simulate_options(args, seeds=1, record=True)
         first = seed0 if seed0.grid is None else seed0.at(0)  # a grid: its first point
         space_time_density(net, first.trajectory, args.plot, title=title)
         print(f"wrote {args.plot}")

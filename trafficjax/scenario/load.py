@@ -64,23 +64,31 @@ def _format_location(loc: tuple, data) -> str:
     return "".join(parts) or "<top level>"
 
 
-def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
-    """Validate a scenario mapping (as read from YAML/TOML) and return a ``Scenario``."""
+def validate_mapping(model, data, *, source: str, error: type[ValueError], kind: str, docs: str):
+    """``model.model_validate(data)``, or ``error`` with one ``where: what`` line per problem,
+    locations as written in the file (``kind``: what the file holds, e.g. ``"scenario"``)."""
     if not isinstance(data, dict):
-        raise ScenarioError("a scenario file must hold a mapping at the top level", source=source)
+        raise error(f"a {kind} file must hold a mapping at the top level", source=source)
     try:
-        spec = ScenarioSpec.model_validate(data)
+        return model.model_validate(data)
     except ValidationError as exc:
         lines = []
         for err in exc.errors():
             where = _format_location(tuple(err["loc"]), data)
             msg = err["msg"].removeprefix("Value error, ")
             if err["type"] == "extra_forbidden":
-                msg = "unknown key (check the spelling; see docs/scenarios.md)"
+                msg = f"unknown key (check the spelling; see {docs})"
             elif err["type"] == "missing":
                 msg = "required field is missing"
             lines.append(f"{where}: {msg}")
-        raise ScenarioError("invalid scenario\n  " + "\n  ".join(lines), source=source) from None
+        raise error(f"invalid {kind}\n  " + "\n  ".join(lines), source=source) from None
+
+
+def parse_scenario(data: dict, source: str = "<scenario>") -> Scenario:
+    """Validate a scenario mapping (as read from YAML/TOML) and return a ``Scenario``."""
+    spec = validate_mapping(
+        ScenarioSpec, data, source=source, error=ScenarioError, kind="scenario", docs="docs/scenarios.md"
+    )
     cells = sum(cells_per_link(spec, source).values())
     estimate_spec(spec, cells).check(source)  # refuse an episode that cannot fit before building arrays
     scenario = Scenario(spec=spec, source=source)
@@ -94,20 +102,41 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a built-in scenario by name (e.g. ``"mainz_a60"``) or a ``.yaml``/``.toml`` file."""
     if isinstance(name_or_path, Scenario):
         return name_or_path
-    path = Path(name_or_path)
-    if str(name_or_path) in builtin_scenarios():
-        path = Path(str(_DATA / f"{name_or_path}.yaml"))
-        source = f"{name_or_path}.yaml"
-    elif path.suffix.lower() in (".yaml", ".yml", ".toml"):
-        if not path.is_file():
-            raise ScenarioError(f"no such file; built-in scenarios: {builtin_scenarios()}", source=str(path))
-        source = str(path)
-    else:
-        raise ScenarioError(
-            f"unknown scenario {str(name_or_path)!r}: give a built-in name {builtin_scenarios()} or a .yaml/.toml path"
-        )
+    path, source = _locate(name_or_path)
     stat = path.stat()
     return _load_file(path.resolve(), stat.st_mtime_ns, stat.st_size, source)
+
+
+def read_scenario_data(name_or_path: str | Path) -> tuple[dict, str]:
+    """The unvalidated mapping of a built-in scenario or scenario file (a fresh one on every
+    call), and its source name."""
+    path, source = _locate(name_or_path)
+    return _read_data(path, source), source
+
+
+def _locate(name_or_path: str | Path) -> tuple[Path, str]:
+    path = Path(name_or_path)
+    if str(name_or_path) in builtin_scenarios():
+        return Path(str(_DATA / f"{name_or_path}.yaml")), f"{name_or_path}.yaml"
+    if path.suffix.lower() in (".yaml", ".yml", ".toml"):
+        if not path.is_file():
+            raise ScenarioError(f"no such file; built-in scenarios: {builtin_scenarios()}", source=str(path))
+        return path, str(path)
+    raise ScenarioError(
+        f"unknown scenario {str(name_or_path)!r}: give a built-in name {builtin_scenarios()} or a .yaml/.toml path"
+    )
+
+
+def _read_data(path: Path, source: str):
+    try:
+        text = read_text(path)
+        return tomllib.loads(text) if path.suffix.lower() == ".toml" else parse_yaml(text, source)
+    except FileFormatError as exc:
+        raise ScenarioError(str(exc)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"not valid TOML: {exc}", source=source) from None
+    except RecursionError:
+        raise ScenarioError("nested too deeply", source=source) from None
 
 
 @functools.lru_cache(maxsize=16)
@@ -115,13 +144,4 @@ def _load_file(path: Path, mtime_ns: int, size: int, source: str) -> Scenario:
     """Parse and validate a scenario file; the same unchanged file (path, modification time and
     size) returns the same ``Scenario``, so repeated ``simulate`` calls skip parsing and compiling
     the network (a ``Scenario`` is immutable)."""
-    try:
-        text = read_text(path)
-        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else parse_yaml(text, source)
-    except FileFormatError as exc:
-        raise ScenarioError(str(exc)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"not valid TOML: {exc}", source=source) from None
-    except RecursionError:
-        raise ScenarioError("nested too deeply", source=source) from None
-    return parse_scenario(data, source)
+    return parse_scenario(_read_data(path, source), source)
