@@ -67,13 +67,20 @@ def test_kendall_tau_by_hand():
     assert kendall_tau([1, 2, 3], [1, 3, 2]) == pytest.approx(1 / 3)  # 2 concordant, 1 discordant pair
 
 
-def test_missing_sumo_is_a_named_error(monkeypatch):
+def test_missing_sumo_is_a_named_error(monkeypatch, tmp_path):
+    import importlib.util
+
     from trafficjax.cli import main
+    from trafficjax.experiments.report import _section_sumo
+    from trafficjax.sumo.crosscheck import reproduce_stage
 
     monkeypatch.setitem(sys.modules, "libsumo", None)  # import libsumo now raises ImportError
     with pytest.raises(ConfigError, match="pip install"):
         require_sumo("libsumo")
     assert main(["sumo", "run", "merge_2to1"]) == 2
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
+    stage = reproduce_stage(tmp_path, ["merge_2to1"], 1, "all", {})  # reproduce --full skips the stage
+    assert "pip install" in stage["skipped"] and "pip install" in "".join(_section_sumo(tmp_path, stage))
 
 
 @pytest.fixture
@@ -122,3 +129,17 @@ def test_unknown_controller_and_inexpressible_scenario_are_named_errors(tmp_path
         run_episode("merge_2to1", "nope", tmp_path)
     with pytest.raises(ScenarioError, match=r"destinations\[0\]\.capacity_vph"):
         export("single_segment", tmp_path)
+
+
+def test_crosscheck_writes_the_table_and_tau(tmp_path, sumolib):
+    from trafficjax.sumo.crosscheck import crosscheck
+
+    report = crosscheck("merge_2to1", "fixed-speed:30", seeds=1, out=tmp_path, horizon_s=240.0)
+    assert report["controllers"] == ["no-control", "fixed-speed:30"]
+    assert set(report["tables"]) == {"ctm", "metanet", "sumo"}
+    for model in ("ctm", "metanet", "sumo"):  # 30 km/h everywhere: slower than no control in every model
+        assert report["change_pct"]["SPEEDAVG"][model]["fixed-speed:30"] < -30.0
+        assert report["change_pct"]["SPEEDAVG"][model]["no-control"] == 0.0
+    assert set(report["kendall_tau"]) == {"ctm-sumo", "metanet-sumo"}
+    assert report["kendall_tau"]["ctm-sumo"]["TTS"] == pytest.approx(1.0)  # both rank no control first
+    assert all((tmp_path / f"crosscheck.{ext}").is_file() for ext in ("json", "md", "png"))

@@ -42,6 +42,7 @@ def add_parser(sub):
     c = verbs.add_parser("crosscheck", help="every controller in CTM, METANET and SUMO, with Kendall's τ")
     _common(c)
     c.add_argument("--controllers", default="all", help="comma-separated names, or 'all' (default)")
+    c.add_argument("--policies", type=Path, default=None, help="directory with trained checkpoints to add")
     c.add_argument("--seeds", type=int, default=5)
     c.add_argument("--out", type=Path, default=Path("results/sumo"))
     k = verbs.add_parser("capacity", help="measure the exported network's queue discharge at its bottlenecks")
@@ -124,6 +125,7 @@ def run(args) -> int:
         meta = {"scenario": args.scenario, "model": "sumo", "controller": args.controller, "seeds": args.seeds}
         _write_json(args.json, {**meta, "compliance": args.compliance, "measures": summary})
     elif args.sumo_command == "crosscheck":
+        from trafficjax.experiments.compare import find_policies
         from trafficjax.sumo.crosscheck import crosscheck
 
         report = crosscheck(
@@ -134,6 +136,7 @@ def run(args) -> int:
             demand=args.demand,
             horizon_s=args.horizon,
             driver=driver,
+            policies=find_policies(args.policies),
             progress=lambda msg: print(msg, flush=True),
         )
         print((args.out / "crosscheck.md").read_text())

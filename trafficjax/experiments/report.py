@@ -140,6 +140,22 @@ def _section_ablation(out: Path, s: dict) -> list[str]:
     ]
 
 
+def _section_sumo(out: Path, s: dict) -> list[str]:
+    lines = ["## Extra: the controllers cross-checked in SUMO (docs/sumo.md)", ""]
+    if "skipped" in s:
+        return [*lines, f"Skipped: {s['skipped']}", ""]
+    for name, result in s.items():
+        taus = "; ".join(
+            f"{pair}: " + ", ".join(f"{m} {t:.2f}" for m, t in v.items()) for pair, v in result["kendall_tau"].items()
+        )
+        lines += [
+            f"`{name}`: Kendall τ of the controllers' order, {taus}; SUMO took {result['sumo_wall_s']:.0f} s.",
+            "",
+        ]
+        lines += [(out / "sumo" / name / "crosscheck.md").read_text(), ""]
+    return lines
+
+
 def write_report(out: str | Path, summary: dict) -> Path:
     out = Path(out)
     budget = summary["budget"]
@@ -158,6 +174,8 @@ def write_report(out: str | Path, summary: dict) -> Path:
     lines += _section_table1(out, summary["table1"], budget)
     lines += _section_transfer(out, summary["transfer"])
     lines += _section_ablation(out, summary["ablation"])
+    if "sumo" in summary:
+        lines += _section_sumo(out, summary["sumo"])
     path = out / "REPORT.md"
     path.write_text("\n".join(lines))
     return path

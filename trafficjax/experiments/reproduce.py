@@ -33,6 +33,7 @@ class Budget:
     compliance: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
     controllers: str = "all"
     poc_controllers: tuple[str, ...] | None = None  # None: the experiment's default set
+    sumo_scenarios: tuple[str, ...] = ()  # cross-checked in SUMO when the extra is installed (docs/sumo.md)
 
 
 BUDGETS = {
@@ -64,6 +65,7 @@ BUDGETS = {
         pqn_envs=4096,
         horizon_s=None,
         poc_levels=(0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3),
+        sumo_scenarios=("merge_2to1", "mainz_a60"),
     ),
 }
 
@@ -267,6 +269,11 @@ def reproduce(out: str | Path = "results", budget: str = "default", model: str =
         "6/6 Table 2: SRC under partial compliance",
         lambda: _stage_ablation(out / "ablation", model, b, policies["src"]),
     )
+    if b.sumo_scenarios:
+        from trafficjax.sumo.crosscheck import reproduce_stage
+
+        run_sumo = lambda: reproduce_stage(out / "sumo", b.sumo_scenarios, b.seeds, b.controllers, policies)  # noqa: E731
+        stage("sumo", "extra: every controller and policy cross-checked in SUMO", run_sumo)
     write_json(out / "summary.json", summary)
     report = write_report(out, summary)
     console.print(f"[bold green]wrote {report}")

@@ -64,16 +64,20 @@ def crosscheck(
     demand: str | None = None,
     horizon_s: float | None = None,
     driver: DriverModel = DriverModel(),  # noqa: B008 - frozen dataclass
+    policies: dict[str, str] | None = None,
     progress=None,
 ) -> dict:
-    """Run every controller in CTM, METANET and SUMO; write crosscheck.{json,md} and a figure."""
+    """Run every controller (and trained ``policies``, label → ``dqn:PATH``) in CTM, METANET and
+    SUMO; write crosscheck.{json,md} and a figure."""
     sc = load_scenario(scenario)
     out = Path(out)
-    chosen = resolve_controllers(controllers)
+    chosen = resolve_controllers(controllers, policies)
     pattern = demand or sc.spec.demand.default
     values = {}
     for model in MACRO_MODELS:
-        comp = compare(sc, controllers, model=model, seeds=seeds, demand=pattern, horizon_s=horizon_s)
+        comp = compare(
+            sc, controllers, model=model, seeds=seeds, demand=pattern, horizon_s=horizon_s, policies=policies
+        )
         values[model] = {label: comp.results[label].measures for label in chosen}
     values["sumo"], sumo_wall = sumo_values(
         sc, chosen, seeds, out / "runs", progress, demand=pattern, horizon_s=horizon_s, driver=driver
@@ -148,3 +152,20 @@ def plot_changes(report: dict, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def reproduce_stage(out: Path, scenarios, seeds: int, controllers, policies: dict[str, str]) -> dict:
+    """``trafficjax reproduce --full``'s SUMO stage: a crosscheck per scenario (the policies, trained
+    on mainz_a60, only there); skipped with the install hint when SUMO is missing."""
+    import importlib.util
+
+    from trafficjax.sumo import INSTALL_HINT
+
+    if any(importlib.util.find_spec(m) is None for m in ("libsumo", "sumolib", "sumo")):
+        return {"skipped": f"SUMO is not installed: {INSTALL_HINT}"}
+    summary = {}
+    for name in scenarios:
+        own = policies if name == "mainz_a60" else None
+        report = crosscheck(name, controllers, seeds=seeds, out=out / name, policies=own)
+        summary[name] = {k: report[k] for k in ("kendall_tau", "sumo_wall_s", "controllers")}
+    return summary
