@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import pytest
+import yaml
 
 osmium = pytest.importorskip("osmium")
 
@@ -324,3 +325,14 @@ def test_short_weave_between_merge_and_diverge_is_contracted_then_split(tmp_path
     result = import_scenario(write_osm(tmp_path / "weave80.osm", nodes, ways), tmp_path / "weave80.yaml")
     assert [c.rule for c in result.imported.report.changes] == ["contracted", "junction"]
     assert result.imported.report.length_m("contracted") == pytest.approx(78, abs=1)
+
+
+def test_written_yaml_reads_back_as_the_scenario_mapping(tmp_path):
+    from trafficjax.osm.write import _flow, scenario_dict
+
+    tricky = {"id": "yes", "n": "1e5", "s": "a b: c", "h": "#x", "ok": "w1_2", "x": 0.1, "l": [1, [2.5, 3]]}
+    assert yaml.safe_load(_flow(tricky)) == tricky
+    nodes = line(1, 5) | {10: (8.002, 50.0 + 1.5 * STEP)}
+    path = write_osm(tmp_path / "merge.osm", nodes, [(100, [1, 2, 3, 4, 5], MOTORWAY), (200, [10, 3], RAMP)])
+    result = import_scenario(path, tmp_path / "merge.yaml")
+    assert yaml.safe_load(result.out.read_text()) == scenario_dict(import_network(path), "merge", 200.0)

@@ -112,6 +112,19 @@ def import_network(
 ) -> Imported:
     """Read an extract and build its freeway network (docs/osm.md lists every rule applied)."""
     extract = read_ways(path, bbox, ref)
+    return network_from_extract(extract, path, bbox=bbox, ref=ref, heading_deg=heading_deg, cell_length_m=cell_length_m)
+
+
+def network_from_extract(
+    extract: Extract,
+    path: str | Path,
+    *,
+    bbox: tuple[float, float, float, float] | None = None,
+    ref: str | None = None,
+    heading_deg: float | None = None,
+    cell_length_m: float = 200.0,
+) -> Imported:
+    """The freeway network of ways already read (``bbox`` and ``ref`` only name them in errors)."""
     where = f" inside --bbox {','.join(map(str, bbox))}" if bbox else ""
     if not extract.freeway_ways:
         raise ScenarioError("no highway=motorway|trunk way (or *_link ramp) in the file", source=str(path))

@@ -6,8 +6,6 @@ import dataclasses
 import time
 from pathlib import Path
 
-import yaml
-
 from trafficjax.osm.assemble import Imported, import_network
 from trafficjax.osm.read import parse_bbox
 from trafficjax.osm.write import scenario_dict, scenario_name, scenario_text
@@ -63,11 +61,10 @@ def import_scenario(
         "direction": "both" if heading_deg is None else f"{heading_deg:g}°",
         "cell_length_m": cell_length_m,
     }
-    text = scenario_text(imported, spec, path, options)
-    parse_scenario(yaml.safe_load(text), source=str(out))  # refuse to write a file that does not load
+    parse_scenario(spec, source=str(out))  # refuse to write a scenario that does not validate
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    scenario = load_scenario(out)
+    out.write_text(scenario_text(imported, spec, path, options))
+    scenario = load_scenario(out)  # the file as written, through the scenario loader
     if plot is not None:
         from trafficjax.osm.plot import plot_network
 

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import hashlib
-import math
+import json
 import re
 from pathlib import Path
-
-import yaml
 
 from trafficjax.osm.assemble import Imported
 from trafficjax.osm.read import USED_TAGS
@@ -104,9 +102,22 @@ def scenario_dict(imported: Imported, name: str, cell_length_m: float) -> dict:
     }
 
 
+_PLAIN = re.compile(r"^[A-Za-z_][A-Za-z0-9_#.-]*$")
+_YAML_WORDS = {"yes", "no", "on", "off", "true", "false", "null", "y", "n", "~"}
+
+
 def _flow(value) -> str:
-    text = yaml.safe_dump(value, default_flow_style=True, sort_keys=False, width=math.inf, allow_unicode=True)
-    return text.removesuffix("\n...\n").strip()  # a bare scalar ends its document with '...'
+    """One value in YAML flow style (ids plain where YAML reads them back as the same string)."""
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_flow(k)}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    text = str(value)
+    return text if _PLAIN.match(text) and text.lower() not in _YAML_WORDS else json.dumps(text, ensure_ascii=False)
 
 
 def _header(imported: Imported, source: Path, options: dict) -> list[str]:
