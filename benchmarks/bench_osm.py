@@ -69,26 +69,30 @@ def worker(path: Path, out: Path) -> None:
     from trafficjax.osm.write import scenario_dict, scenario_name, scenario_text
     from trafficjax.scenario import load_scenario
 
-    t0 = time.perf_counter()
-    extract = read_ways(path)
-    read_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    imported = network_from_extract(extract, path)
-    network_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    spec = scenario_dict(imported, scenario_name(path), 200.0)
-    out.write_text(scenario_text(imported, spec, path, {"bench": True}))
-    scenario = load_scenario(out)
-    scenario_s = time.perf_counter() - t0
+    clock: dict[str, float] = {}
+
+    def phase(name, fn):
+        t0, c0 = time.perf_counter(), time.process_time()
+        value = fn()
+        clock[f"{name}_s"], clock[f"{name}_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+        return value
+
+    def scenario():
+        spec = scenario_dict(imported, scenario_name(path), 200.0)
+        out.write_text(scenario_text(imported, spec, path, {"bench": True}))
+        return load_scenario(out)
+
+    extract = phase("read", lambda: read_ways(path))
+    imported = phase("network", lambda: network_from_extract(extract, path))
+    loaded = phase("scenario", scenario)
     common.emit(
         {
             "file_mb": path.stat().st_size / 1e6,
-            "read_s": read_s,
-            "network_s": network_s,
-            "scenario_s": scenario_s,
+            **clock,
             "ways": extract.freeway_ways,
             "links": len(imported.links),
-            "cells": scenario.network.topo.n_cells,
+            "cells": loaded.network.topo.n_cells,
+            "yaml_mb": out.stat().st_size / 1e6,
         }
     )
 
@@ -117,10 +121,10 @@ def main() -> None:
     for n in args.tiles:
         n = n or round(100e6 / one.stat().st_size)
         path = workdir / f"tiles_{n}.osm.pbf"
-        t0 = time.perf_counter()
         if not path.exists():
+            t0 = time.perf_counter()
             tile(source, path, n)
-        build[n] = time.perf_counter() - t0
+            build[n] = time.perf_counter() - t0  # files already in --workdir are reused
         files[n] = path
     files = {"real": source, **files}
     samples: dict = {key: [] for key in files}
@@ -129,10 +133,13 @@ def main() -> None:
             samples[key].append(common.run_worker(SCRIPT, ["--worker", str(files[key]), str(workdir / "out.yaml")]))
     rows, results = [], []
     for key, runs in samples.items():
-        med = {f: statistics.median(run[f] for run in runs) for f in ("read_s", "network_s", "scenario_s")}
+        phases = [f"{p}{u}" for p in ("read", "network", "scenario") for u in ("_s", "_cpu_s")]
+        med = {f: statistics.median(run[f] for run in runs) for f in phases}
         first = runs[0]
-        total = sum(med.values())
-        entry = {"file": "test.osm.pbf" if key == "real" else f"{key} tiles", **first, **med, "total_s": total}
+        total = sum(med[f"{p}_s"] for p in ("read", "network", "scenario"))
+        cpu = sum(med[f"{p}_cpu_s"] for p in ("read", "network", "scenario"))
+        entry = {"file": "test.osm.pbf" if key == "real" else f"{key} tiles", **first, **med}
+        entry.update(total_s=total, total_cpu_s=cpu)
         entry["s_per_mb"] = total / first["file_mb"]
         entry["loads"] = [run["load_average"] for run in runs]
         results.append(entry)
@@ -146,13 +153,29 @@ def main() -> None:
                 f"{med['network_s']:.2f}",
                 f"{med['scenario_s']:.2f}",
                 f"{total:.2f}",
+                f"{cpu:.2f}",
                 f"{entry['s_per_mb']:.3f}",
                 f"{max(r['peak_rss_mb'] for r in runs):.0f}",
             ]
         )
-    headers = ["file", "MB", "freeway ways", "links", "read s", "network s", "scenario s", "total s", "s/MB", "RSS MiB"]
+    headers = [
+        "file",
+        "MB",
+        "freeway ways",
+        "links",
+        "read s",
+        "network s",
+        "scenario s",
+        "total s",
+        "CPU s",
+        "s/MB",
+        "RSS MiB",
+    ]
     print(common.markdown_table(headers, rows))
     payload = {"machine": common.machine_info(), "source": where, "build_s": build, "results": results}
+    payload["note"] = (
+        "wall seconds are medians over rounds; CPU s is this process's CPU time (libosmium's reader threads included)"
+    )
     common.write_json(args.out, payload)
     print(f"wrote {args.out}")
 

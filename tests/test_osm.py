@@ -166,6 +166,8 @@ def test_loop_through_ramps_is_broken_at_a_ramp(tmp_path):
     result = import_scenario(path, tmp_path / "loop.yaml")
     assert result.imported.report.count("cycle") == 1
     assert "cycles broken" in result.out.read_text()
+    north_only = import_network(path, heading_deg=0.0)  # one carriageway: the loop is gone, the ramps stay
+    assert sorted(north_only.links) == ["w100", "w200", "w201"] and north_only.report.count("cycle") == 0
 
 
 def test_short_ramp_stub_and_unconnected_ramp_are_dropped_and_reported(tmp_path):
@@ -217,10 +219,11 @@ def test_bad_inputs_are_named_one_line_errors(tmp_path, capsys):
         ([str(corrupt)], "corrupt.osm.pbf: not a readable OSM file"),
         ([str(motorway), "--bbox", "9.0,51.0,9.1,51.1"], "inside --bbox 9.0,51.0,9.1,51.1"),
         ([str(motorway), "--bbox", "9.1,51.0,9.0,51.1"], "--bbox: '9.1,51.0,9.0,51.1' is empty"),
-        ([str(motorway), "--ref", "A99"], "no a motorway/trunk way with ref 'A99'"),
+        ([str(motorway), "--ref", "A99"], "no motorway/trunk way with ref 'A99'"),
         ([str(html)], "page.osm: not a readable OSM file"),
         ([str(csv)], "table.csv: not a readable OSM file"),
         ([str(motorway), "--direction", "up"], "--direction 'up'"),
+        ([str(tmp_path / "missing.osm.pbf")], "missing.osm.pbf: no such file"),
     ]
     for extra, fragment in cases:
         err = _error_line(["import", "osm", *extra[:1], "--out", out, *extra[1:]], capsys)
@@ -336,3 +339,27 @@ def test_written_yaml_reads_back_as_the_scenario_mapping(tmp_path):
     path = write_osm(tmp_path / "merge.osm", nodes, [(100, [1, 2, 3, 4, 5], MOTORWAY), (200, [10, 3], RAMP)])
     result = import_scenario(path, tmp_path / "merge.yaml")
     assert yaml.safe_load(result.out.read_text()) == scenario_dict(import_network(path), "merge", 200.0)
+
+
+def test_short_ramp_loop_at_one_node_is_cut_then_dropped(tmp_path):
+    nodes = line(1, 3) | {10: (8.0007, 50.0 + STEP + 0.0003), 11: (8.0007, 50.0 + STEP - 0.0003)}
+    ways = [(100, [1, 2, 3], MOTORWAY), (200, [2, 10, 11, 2], RAMP)]  # a 150 m loop leaving and rejoining at node 2
+    imp = import_network(write_osm(tmp_path / "tiny_loop.osm", nodes, ways))
+    assert list(imp.links) == ["w100"] and [c.rule for c in imp.report.changes] == ["cycle", "stub"]
+
+
+def test_benchmark_tiling_copies_the_network(tmp_path):
+    """benchmarks/bench_osm.py's synthetic files: N tiles hold N disjoint copies of the network."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from benchmarks.bench_osm import tile
+
+    nodes = line(1, 5) | {10: (8.002, 50.0 + 1.5 * STEP)}
+    path = write_osm(tmp_path / "merge.osm", nodes, [(100, [1, 2, 3, 4, 5], MOTORWAY), (200, [10, 3], RAMP)])
+    tile(path, tmp_path / "tiled.osm", 4)
+    one, four = import_network(path), import_network(tmp_path / "tiled.osm")
+    assert len(four.links) == 4 * len(one.links) and len(four.junctions) == 4 * len(one.junctions)
+    total = sum(p.length_m for p in four.links.values())
+    assert total == pytest.approx(4 * sum(p.length_m for p in one.links.values()), rel=1e-3)

@@ -129,7 +129,7 @@ def network_from_extract(
     if not extract.freeway_ways:
         raise ScenarioError("no highway=motorway|trunk way (or *_link ramp) in the file", source=str(path))
     if not any(w.tags["highway"] in ("motorway", "trunk") for w in extract.ways):
-        what = f"a motorway/trunk way with ref {ref!r}" if ref else "a motorway/trunk way"
+        what = f"motorway/trunk way with ref {ref!r}" if ref else "motorway/trunk way"
         raise ScenarioError(f"no {what}{where}; check --ref and --bbox (W,S,E,N)", source=str(path))
     directed = directed_ways(extract.ways)
     defaults = collections.Counter()
@@ -141,8 +141,9 @@ def network_from_extract(
     drop_unconnected(graph, report, cell_length_m)
     if heading_deg is not None:
         keep_heading(graph, report, heading_deg)
+        drop_unconnected(graph, report, cell_length_m)
+    break_cycles(graph, report)  # first: a short loop cut open is then a stub like any other
     resolve_short_pieces(graph, report, cell_length_m)
-    break_cycles(graph, report)
     split_n_to_m(graph, report, cell_length_m)
     drop_unconnected(graph, report, cell_length_m)
     if not graph.pieces:

@@ -67,19 +67,14 @@ def drop_unconnected(graph: Graph, report: Report, min_length_m: float) -> None:
 
 
 def keep_heading(graph: Graph, report: Report, heading: float) -> None:
-    """Keep the parts whose mainline runs within 90° of the compass ``heading`` (degrees)."""
-    for part in components(graph):
-        east = north = 0.0
-        for pid in part:
-            p = graph.pieces[pid]
-            if not p.attrs.is_ramp:
-                angle = np.radians(heading_deg(p.lon, p.lat))
-                east += p.length_m * np.sin(angle)
-                north += p.length_m * np.cos(angle)
-        along = east * np.sin(np.radians(heading)) + north * np.cos(np.radians(heading))
-        if along <= 0:
-            for pid in part:
-                report.note("direction", graph.remove(pid))
+    """Drop the motorway/trunk pieces running more than 90° away from the compass ``heading``.
+
+    Ramps stay; those left joined to no kept mainline go with the next ``drop_unconnected``.
+    """
+    for pid in [pid for pid, p in graph.pieces.items() if not p.attrs.is_ramp]:
+        p = graph.pieces[pid]
+        if np.cos(np.radians(heading_deg(p.lon, p.lat) - heading)) < 0:
+            report.note("direction", graph.remove(pid))
 
 
 def _join(first: Piece, second: Piece, attrs) -> Piece:

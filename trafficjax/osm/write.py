@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
 import re
@@ -52,6 +53,12 @@ def _link(lid: str, piece) -> dict:
     return link
 
 
+def _common_values(links: list[dict]) -> dict:
+    """The most frequent value of each fundamental-diagram field: ``link_defaults``, so links list only what differs."""
+    fields = ("lanes", "free_speed_kmh", "capacity_vphpl", "jam_density_vpkmpl")
+    return {f: collections.Counter(lk[f] for lk in links).most_common(1)[0][0] for f in fields}
+
+
 def _knots(capacity_vph: float, shape) -> list:
     def scale(v):
         return (
@@ -77,6 +84,8 @@ def scenario_dict(imported: Imported, name: str, cell_length_m: float) -> dict:
         nodes.append(node)
     by_id = {lk["id"]: lk for lk in links}
     capacity = {lid: by_id[lid]["lanes"] * by_id[lid]["capacity_vphpl"] for lid in imported.origins}
+    defaults = _common_values(links)
+    links = [{k: v for k, v in lk.items() if defaults.get(k) != v} for lk in links]
     return {
         "name": name,
         "description": f"Freeway imported from OpenStreetMap ({len(links)} links); set demand and turning.",
@@ -86,6 +95,7 @@ def scenario_dict(imported: Imported, name: str, cell_length_m: float) -> dict:
             "control_interval_s": 60.0,
             "horizon_s": HORIZON_S,
         },
+        "link_defaults": defaults,
         "links": links,
         "nodes": nodes,
         "origins": [{"id": f"in_{lid}", "link": lid} for lid in imported.origins],
@@ -158,6 +168,7 @@ def scenario_text(imported: Imported, spec: dict, source: Path, options: dict) -
     for key in ("name", "description"):
         out.append(f"{key}: {_flow(spec[key])}")
     out.append(f"simulation: {_flow(spec['simulation'])}  # dt: largest step the CFL allows")
+    out.append(f"link_defaults: {_flow(spec['link_defaults'])}  # the most common values; links give the rest")
     out.append("links:  # one per stretch of constant class, lanes and maxspeed; id = first OSM way")
     for link in spec["links"]:
         piece = imported.links[link["id"]]
