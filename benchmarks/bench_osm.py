@@ -9,8 +9,8 @@ synthetic ones made of it tiled N times: every node, way and relation copied wit
 and coordinates moved by a whole tile, so a file N times the size holds N copies of the network.
 Each (file, round) runs in its own process, sizes in alternating order over the rounds; phases:
 ``read`` (pyosmium reads the file with node locations, freeway ways reach Python), ``network``
-(graph and rules, ``network_from_extract``), ``scenario`` (YAML written, validated and
-loaded back by the scenario loader).
+(graph and rules, ``network_from_extract``), ``scenario`` (``importer.write_scenario``:
+the mapping validated, the YAML written and loaded back by the scenario loader).
 """
 
 from __future__ import annotations
@@ -65,9 +65,9 @@ def tile(source: Path, target: Path, copies: int) -> None:
 
 def worker(path: Path, out: Path) -> None:
     from trafficjax.osm.assemble import network_from_extract
+    from trafficjax.osm.importer import write_scenario
     from trafficjax.osm.read import read_ways
-    from trafficjax.osm.write import scenario_dict, scenario_name, scenario_text
-    from trafficjax.scenario import load_scenario
+    from trafficjax.osm.write import scenario_dict, scenario_name
 
     clock: dict[str, float] = {}
 
@@ -77,10 +77,8 @@ def worker(path: Path, out: Path) -> None:
         clock[f"{name}_s"], clock[f"{name}_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
         return value
 
-    def scenario():
-        spec = scenario_dict(imported, scenario_name(path), 200.0)
-        out.write_text(scenario_text(imported, spec, path, {"bench": True}))
-        return load_scenario(out)
+    def scenario():  # what import_scenario does after the network: validate, write, load back
+        return write_scenario(imported, scenario_dict(imported, scenario_name(path), 200.0), path, out, {})
 
     extract = phase("read", lambda: read_ways(path))
     imported = phase("network", lambda: network_from_extract(extract, path))
@@ -99,7 +97,7 @@ def worker(path: Path, out: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tiles", type=int, nargs="+", default=[1, 8, 64, 0], help="copies per file; 0: ~100 MB")
+    parser.add_argument("--tiles", type=int, nargs="+", default=[1, 8, 64, 885], help="copies per file (885: ~100 MB)")
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--workdir", type=Path, default=None, help="where the tiled files go (default: a temp dir)")
     parser.add_argument("--out", type=Path, default=common.RESULTS_DIR / "osm.json")
@@ -115,11 +113,8 @@ def main() -> None:
     source, where = find_sample_extract(workdir)
     if source is None:
         sys.exit(f"bench_osm: {where}")
-    one = workdir / "tiles_1.osm.pbf"
-    tile(source, one, 1)
     files, build = {}, {}
     for n in args.tiles:
-        n = n or round(100e6 / one.stat().st_size)
         path = workdir / f"tiles_{n}.osm.pbf"
         if not path.exists():
             t0 = time.perf_counter()

@@ -33,6 +33,16 @@ class ImportResult:
         )
 
 
+def write_scenario(imported: Imported, spec: dict, source: Path, out: Path, options: dict):
+    """Validate ``spec``, write it with its header to ``out`` and load it back with the scenario loader."""
+    from trafficjax.scenario import load_scenario, parse_scenario
+
+    parse_scenario(spec, source=str(out))  # refuse to write a scenario that does not validate
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(scenario_text(imported, spec, source, options))
+    return load_scenario(out)  # the file as written, through the scenario loader
+
+
 def import_scenario(
     path: str | Path,
     out: str | Path,
@@ -48,8 +58,6 @@ def import_scenario(
     Example:
         >>> import_scenario("corridor.osm.pbf", "corridor.yaml", ref="A60")  # doctest: +SKIP
     """
-    from trafficjax.scenario import load_scenario, parse_scenario
-
     started = time.perf_counter()
     path, out = Path(path), Path(out)
     box = parse_bbox(bbox) if isinstance(bbox, str) else bbox
@@ -61,10 +69,7 @@ def import_scenario(
         "direction": "both" if heading_deg is None else f"{heading_deg:g}°",
         "cell_length_m": cell_length_m,
     }
-    parse_scenario(spec, source=str(out))  # refuse to write a scenario that does not validate
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(scenario_text(imported, spec, path, options))
-    scenario = load_scenario(out)  # the file as written, through the scenario loader
+    scenario = write_scenario(imported, spec, path, out, options)
     if plot is not None:
         from trafficjax.osm.plot import plot_network
 
