@@ -21,6 +21,8 @@ from trafficjax.sumo.demand import DriverModel
 from trafficjax.sumo.loop import run_episode
 
 RANKED = ("VEHARR", "TTS")
+HEADLINE = ("VEHARR", "TTS", "DELAYAVG", "STOPSTOT", "SPEEDAVG")  # the Markdown tables; JSON has all
+ZERO = 1e-3  # |no control| below this: no % change
 MACRO_MODELS = ("ctm", "metanet")
 
 
@@ -34,10 +36,13 @@ def kendall_tau(x, y) -> float:
     return concordant / norm if norm > 0 else float("nan")
 
 
-def relative_change(values: dict[str, dict[str, np.ndarray]], measure: str) -> dict[str, float]:
-    """Mean over seeds of the paired % change against no control, per controller."""
-    base = values["no-control"][measure]
-    return {c: float(np.mean(100.0 * (v[measure] - base) / np.where(base == 0, 1.0, base))) for c, v in values.items()}
+def relative_change(values: dict[str, dict[str, np.ndarray]], measure: str) -> dict[str, float | None]:
+    """Mean over seeds of the paired % change against no control, per controller; None where no
+    control's value is (numerically) zero, e.g. no latent demand."""
+    base = np.asarray(values["no-control"][measure], np.float64)
+    if np.any(np.abs(base) < ZERO):
+        return {c: None for c in values}
+    return {c: float(np.mean(100.0 * (np.asarray(v[measure]) - base) / base)) for c, v in values.items()}
 
 
 def sumo_values(scenario, chosen: dict[str, str], seeds: int, workdir: Path, progress=None, **kwargs) -> dict:
@@ -110,18 +115,25 @@ def crosscheck(
     return report
 
 
+def _pct(x: float | None) -> str:
+    return "–" if x is None or not np.isfinite(x) else f"{x:+.1f} %"
+
+
 def to_markdown(report: dict) -> str:
-    """Change against no control per measure and model, then Kendall's τ."""
+    """Per headline measure: no control's value and each controller's % change, per model; Kendall's τ."""
     labels = [c for c in report["controllers"] if c != "no-control"]
     models = list(report["tables"])
-    head = (
-        f"### {report['scenario']} · demand {report['demand']} · {report['seeds']} seeds: % change against no control"
-    )
-    cols = [f"{c} ({m})" for c in labels for m in models]
-    lines = [head, "", "| measure | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
-    for measure in MEASURES:
-        row = [f"{report['change_pct'][measure][m][c]:+.1f}" for c in labels for m in models]
-        lines.append(f"| {measure} | " + " | ".join(row) + " |")
+    head = f"### {report['scenario']} · demand {report['demand']} · {report['seeds']} seeds (means)"
+    lines = [head, ""]
+    for measure in HEADLINE:
+        unit = MEASURES[measure][0]
+        lines += [f"**{measure}** ({unit}; controllers: % change against no control)", ""]
+        lines += ["| | " + " | ".join(models) + " |", "|---|" + "---|" * len(models)]
+        base = [report["tables"][m]["measures"][measure]["columns"]["no-control"]["mean"] for m in models]
+        lines.append("| no-control | " + " | ".join(f"{b:.1f}" for b in base) + " |")
+        for c in labels:
+            lines.append(f"| {c} | " + " | ".join(_pct(report["change_pct"][measure][m][c]) for m in models) + " |")
+        lines.append("")
     lines += ["", "| Kendall τ-b | " + " | ".join(RANKED) + " |", "|---|" + "---|" * len(RANKED)]
     for pair, taus in report["kendall_tau"].items():
         lines.append(f"| {pair} | " + " | ".join(f"{taus[m]:.2f}" for m in RANKED) + " |")
@@ -141,7 +153,7 @@ def plot_changes(report: dict, path: Path) -> Path:
     width = 0.8 / len(models)
     for ax, measure in zip(axes[0], RANKED, strict=True):
         for k, model in enumerate(models):
-            vals = [report["change_pct"][measure][model][c] for c in labels]
+            vals = [report["change_pct"][measure][model][c] or 0.0 for c in labels]
             ax.bar(np.arange(len(labels)) + (k - (len(models) - 1) / 2) * width, vals, width, label=model)
         ax.axhline(0, color="k", lw=0.8)
         ax.set_xticks(np.arange(len(labels)), labels, rotation=45, ha="right")
