@@ -34,7 +34,7 @@ def measure(envs: int, updates: int, reps: int, algorithm: str = "dqn") -> dict:
     import jax
 
     from trafficjax.dqn import regime_config
-    from trafficjax.dqn.train import make_train
+    from trafficjax.dqn.make import make_train
 
     pqn = {"algorithm": "pqn", "layer_norm": True, "value_decomposition": True} if algorithm == "pqn" else {}
     config = regime_config("src", num_envs=envs, updates_per_step=updates, learning_starts=0, **pqn)

@@ -3,17 +3,14 @@
 from trafficjax.compile_cache import enable_compile_cache
 from trafficjax.ctm import CTM
 from trafficjax.errors import ConfigError, ScenarioError
+from trafficjax.gymnasium_env import register_envs
 from trafficjax.metanet import METANET
+from trafficjax.model import get_model, register_model
 from trafficjax.rollout import use_cpu_cores
 from trafficjax.scenario import Scenario, builtin_scenarios, load_scenario
-from trafficjax.simulate import SimulationResult, get_model, register_model, simulate
+from trafficjax.simulate import SimulationResult, simulate
 
-register_model(CTM)
-register_model(METANET)
-
-from trafficjax.gymnasium_env import register_envs  # noqa: E402  (needs the model registry)
-
-register_envs()
+register_envs()  # the Gymnasium ids (trafficjax/MainzA60-v0, ...)
 
 __all__ = [
     "CTM",

@@ -32,7 +32,7 @@ from trafficjax.control.basic import no_control
 from trafficjax.detectors import aggregate, default_locations_m, detector_cells, window_steps
 from trafficjax.errors import ConfigError
 from trafficjax.fd import r_squared
-from trafficjax.model import Model
+from trafficjax.model import Model, get_model
 from trafficjax.network import Demand, Network
 from trafficjax.rollout import make_episode, n_steps
 
@@ -156,7 +156,6 @@ def make_problem(
     capacity range that could make the wave speed non-positive or faster than v_f.
     """
     from trafficjax.scenario.load import load_scenario
-    from trafficjax.simulate import get_model
 
     sc = load_scenario(scenario)
     mdl = get_model(model)

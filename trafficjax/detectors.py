@@ -31,6 +31,7 @@ import numpy as np
 
 from trafficjax.errors import ConfigError
 from trafficjax.fileio import read_text
+from trafficjax.model import get_model
 from trafficjax.network import Network
 
 REQUIRED = ("time_s", "location_m", "flow_vph")
@@ -209,7 +210,6 @@ def simulate_record(
     from trafficjax.control.basic import no_control
     from trafficjax.rollout import make_episode
     from trafficjax.scenario.load import load_scenario
-    from trafficjax.simulate import get_model
 
     sc = load_scenario(scenario)
     mdl = get_model(model)

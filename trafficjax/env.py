@@ -27,11 +27,11 @@ from flax import struct
 from trafficjax import metrics
 from trafficjax.control.base import Control
 from trafficjax.errors import ConfigError
+from trafficjax.model import get_model
 from trafficjax.network import Demand, Network
 from trafficjax.observe import Observation, initial_observation, segment_features
 from trafficjax.rollout import BATCH_AXIS, n_intervals, n_steps, run_interval, split_over_devices
 from trafficjax.scenario.load import load_scenario
-from trafficjax.simulate import get_model
 
 
 @dataclasses.dataclass(frozen=True)

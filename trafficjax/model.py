@@ -1,12 +1,20 @@
-"""The interface every traffic model implements (CTM, METANET): init_state and step."""
+"""The interface every traffic model implements (CTM, METANET): init_state and step; and the
+registry of models by name (``get_model``, ``register_model``).
+
+The registry holds a ``Model`` or a lazy ``"module:attr"`` entry, imported on first use, so that
+this module (which the models themselves import) needs no model at import time.
+"""
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
 from flax import struct
+
+from trafficjax.errors import ConfigError
 
 
 @struct.dataclass
@@ -50,3 +58,35 @@ class Model(NamedTuple):
     step: Callable[..., tuple[Any, StepFlows]]
     build_network: Callable[..., Any]
     batch_last: bool = False
+
+
+# name -> Model, or "module:attr" naming one (imported when first asked for)
+_MODELS: dict[str, Model | str] = {"ctm": "trafficjax.ctm:CTM", "metanet": "trafficjax.metanet:METANET"}
+
+
+def register_model(model: Model | str, name: str | None = None) -> None:
+    """Make a model selectable by name in ``simulate`` and ``--model``: a ``Model`` (under its own
+    name), or a lazy ``"module:attr"`` entry under ``name``."""
+    if isinstance(model, str):
+        if name is None or ":" not in model:
+            raise ConfigError(f"register_model({model!r}): a lazy entry is 'module:attr' and needs name=")
+        _MODELS[name] = model
+    else:
+        _MODELS[name or model.name] = model
+
+
+def get_model(name: str | Model) -> Model:
+    """The registered model called ``name`` (a ``Model`` passes through)."""
+    if isinstance(name, Model):
+        return name
+    if name not in _MODELS:
+        raise ConfigError(f"unknown model {name!r}; available: {available_models()}")
+    entry = _MODELS[name]
+    if isinstance(entry, str):
+        module, _, attr = entry.partition(":")
+        entry = _MODELS[name] = getattr(importlib.import_module(module), attr)
+    return entry
+
+
+def available_models() -> list[str]:
+    return sorted(_MODELS)

@@ -11,7 +11,6 @@ import dataclasses
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
@@ -147,7 +146,3 @@ class Demand:
         """Draw each ranged knot uniformly in [low, high]; returns (O, K) veh/h."""
         u = jax.random.uniform(key, self.low_vph.shape)
         return self.low_vph + u * (self.high_vph - self.low_vph)
-
-    def rate_vph(self, knots_vph: jax.Array, t_s: jax.Array) -> jax.Array:
-        """Demand rate (O,) at time t by linear interpolation; constant beyond the last knot."""
-        return jax.vmap(lambda tk, vk: jnp.interp(t_s, tk, vk))(self.time_s, knots_vph)

@@ -16,24 +16,9 @@ from trafficjax.control.registry import make_controller
 from trafficjax.cost import LONG_CELL_STEPS, estimate_run
 from trafficjax.errors import ConfigError
 from trafficjax.metrics import MEASURES
-from trafficjax.model import Model
+from trafficjax.model import Model, get_model, register_model
 from trafficjax.rollout import seed_keys
 from trafficjax.scenario.load import Scenario, load_scenario
-
-_MODELS: dict[str, Model] = {}
-
-
-def register_model(model: Model) -> None:
-    """Make a model selectable by name in ``simulate`` and ``--model``."""
-    _MODELS[model.name] = model
-
-
-def get_model(name: str | Model) -> Model:
-    if isinstance(name, Model):
-        return name
-    if name not in _MODELS:
-        raise ConfigError(f"unknown model {name!r}; available: {sorted(_MODELS)}")
-    return _MODELS[name]
 
 
 @dataclasses.dataclass
@@ -193,3 +178,6 @@ def simulate(
     if record:
         trajectory = jax.tree.map(np.asarray, episode.trajectory)
     return SimulationResult(sc.name, mdl.name, ctrl.name, pattern, seeds, measures, trajectory, labels)
+
+
+__all__ = ["SimulationResult", "get_model", "register_model", "simulate"]  # the registry lives in trafficjax.model

@@ -18,38 +18,6 @@ def add_parser(sub):
     return p
 
 
-def write_comparison(comparison, out: Path) -> dict:
-    """Table (md/csv/json), relative-change figure, space-time diagrams of no control and the best."""
-    from trafficjax.experiments.compare import plot_relative
-    from trafficjax.plots import space_time_density
-    from trafficjax.scenario.load import load_scenario
-    from trafficjax.simulate import get_model, simulate
-
-    paths = comparison.table.write(out, "table1")
-    paths["relative"] = str(plot_relative(comparison, out / "relative_change.png"))
-    best = comparison.best("TTS")
-    sc_name, model = comparison.scenario, comparison.model
-    net = get_model(model).build_network(load_scenario(sc_name))
-    runs = {}
-    for stem, label in (("spacetime_no_control", "no-control"), ("spacetime_best", best)):
-        if label not in runs:
-            spec = comparison.results[label].controller
-            runs[label] = simulate(
-                sc_name,
-                model=model,
-                controller=spec,
-                seeds=1,
-                demand=comparison.demand,
-                horizon_s=comparison.horizon_s,
-                record=True,
-            )
-        paths[stem] = str(
-            space_time_density(net, runs[label].trajectory, out / f"{stem}.png", title=f"{sc_name} · {label}")
-        )
-    paths["best"] = best
-    return paths
-
-
 def compare_options(args, *, progress=None):
     """The ``Comparison`` this command's options ask for (also a sweep trial's job)."""
     from trafficjax.experiments.compare import compare, find_policies
@@ -67,6 +35,8 @@ def compare_options(args, *, progress=None):
 
 
 def run(args) -> int:
+    from trafficjax.experiments.compare import write_comparison
+
     comparison = compare_options(args, progress=lambda name: print(f"  {name} …"))
     print(comparison.table.to_markdown())
     paths = write_comparison(comparison, args.out)

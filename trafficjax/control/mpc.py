@@ -39,9 +39,10 @@ from trafficjax import metrics
 from trafficjax.control.base import Control, Controller
 from trafficjax.control.params import check, is_number
 from trafficjax.errors import ConfigError
-from trafficjax.model import Model
+from trafficjax.model import Model, get_model
 from trafficjax.network import Demand, Network
 from trafficjax.observe import Observation
+from trafficjax.rollout import run_interval
 
 
 @struct.dataclass
@@ -164,8 +165,6 @@ def mpc(
     check(is_number(queue_weight) and queue_weight >= 0, "mpc", "queue_weight", queue_weight, "must be ≥ 0")
     ok = all(is_number(x) and 0 <= x <= 1 for x in starts)
     check(ok, "mpc", "starts", starts, "give shares of the ranges in [0, 1], e.g. starts=0.3/0.7")
-    from trafficjax.rollout import run_interval  # the rollout imports controllers, not the reverse
-    from trafficjax.simulate import get_model
 
     if model is not None:
         get_model(model)  # an unknown name fails here, naming the registered models

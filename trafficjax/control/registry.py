@@ -2,32 +2,39 @@
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 
-from trafficjax.control.alinea import alinea, pi_alinea
-from trafficjax.control.backpressure import backpressure
 from trafficjax.control.base import Controller
 from trafficjax.control.basic import fixed_speed, no_control
-from trafficjax.control.mpc import mpc
-from trafficjax.control.mtfc import mtfc
 from trafficjax.control.params import parse_params
-from trafficjax.control.signals import equal_split, green_wave, proportional_split, scats, scoot
 from trafficjax.errors import ConfigError
 
 # name -> factory(arg: str | None) -> Controller
 _REGISTRY: dict[str, Callable[[str | None], Controller]] = {}
 
 
-def register(name: str, factory: Callable[[str | None], Controller]) -> None:
-    """Make ``factory`` selectable as ``name`` (or ``name:ARG``) in simulate and the CLI."""
-    _REGISTRY[name] = factory
+def _resolve(entry: Callable | str) -> Callable:
+    """A callable, or the one a lazy ``"module:attr"`` entry names (imported now)."""
+    if isinstance(entry, str):
+        module, _, attr = entry.partition(":")
+        return getattr(importlib.import_module(module), attr)
+    return entry
 
 
-def register_factory(name: str, factory: Callable[..., Controller]) -> None:
-    """Register a factory of keyword parameters as ``name[:key=value,...]`` (see ``control.params``)."""
+def register(name: str, factory: Callable[[str | None], Controller] | str) -> None:
+    """Make ``factory`` (or a lazy ``"module:attr"`` naming it) selectable as ``name`` (or
+    ``name:ARG``) in simulate and the CLI."""
+    _REGISTRY[name] = factory if callable(factory) else lambda arg: _resolve(factory)(arg)
+
+
+def register_factory(name: str, factory: Callable[..., Controller] | str) -> None:
+    """Register a factory of keyword parameters (or a lazy ``"module:attr"`` naming one) as
+    ``name[:key=value,...]`` (see ``control.params``)."""
 
     def build(arg):
-        controller = factory(**parse_params(name, factory, arg))
+        make = _resolve(factory)
+        controller = make(**parse_params(name, make, arg))
         return controller._replace(name=f"{name}:{arg}" if arg else name)
 
     register(name, build)
@@ -56,27 +63,26 @@ def _fixed_speed(arg):
 def _dqn(arg):
     if not arg:
         raise ConfigError("dqn needs a checkpoint: dqn:PATH (a directory written by `trafficjax train`)")
-    from trafficjax.dqn.policy import dqn_controller  # lazy: flax/optax only when used
-
-    return dqn_controller(arg)
+    return _resolve("trafficjax.dqn.policy:dqn_controller")(arg)  # flax/optax only when used
 
 
 register("no-control", _no_arg("no-control", no_control))
 register("dqn", _dqn)
 register("fixed-speed", _fixed_speed)
-for _name, _factory in {
-    "backpressure": backpressure,
-    "equal-split": equal_split,
-    "proportional-split": proportional_split,
-    "green-wave": green_wave,
-    "scats": scats,
-    "scoot": scoot,
-    "alinea": alinea,
-    "pi-alinea": pi_alinea,
-    "mtfc": mtfc,
-    "mpc": mpc,
-}.items():
-    register_factory(_name, _factory)
+# Parametrised controllers, imported when first built (mpc pulls in optax and the rollout).
+for _name, _module, _attr in (
+    ("backpressure", "backpressure", "backpressure"),
+    ("equal-split", "signals", "equal_split"),
+    ("proportional-split", "signals", "proportional_split"),
+    ("green-wave", "signals", "green_wave"),
+    ("scats", "signals", "scats"),
+    ("scoot", "signals", "scoot"),
+    ("alinea", "alinea", "alinea"),
+    ("pi-alinea", "alinea", "pi_alinea"),
+    ("mtfc", "mtfc", "mtfc"),
+    ("mpc", "mpc", "mpc"),
+):
+    register_factory(_name, f"trafficjax.control.{_module}:{_attr}")
 
 
 def make_controller(spec: str | Controller) -> Controller:

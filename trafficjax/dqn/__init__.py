@@ -2,6 +2,7 @@
 
 from trafficjax.dqn.buffer import ReplayBuffer, Transitions
 from trafficjax.dqn.config import REGIMES, REWARDS, DQNConfig, regime_config
+from trafficjax.dqn.make import make_train
 from trafficjax.dqn.network import QNetwork
 from trafficjax.dqn.train import (
     EpisodeLog,
@@ -10,7 +11,6 @@ from trafficjax.dqn.train import (
     TrainState,
     epsilon,
     explore_durations,
-    make_train,
     q_loss,
     select_action,
 )

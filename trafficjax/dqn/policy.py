@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from trafficjax.control.base import Controller
 from trafficjax.dqn import checkpoint
-from trafficjax.dqn.train import make_train
+from trafficjax.dqn.make import make_train
 
 
 def load_params(path):

@@ -19,7 +19,7 @@ import jax
 
 from trafficjax.dqn import checkpoint, rundir
 from trafficjax.dqn.config import DQNConfig
-from trafficjax.dqn.train import make_train
+from trafficjax.dqn.make import make_train
 from trafficjax.errors import ConfigError, Interrupted
 from trafficjax.fileio import write_json
 

@@ -14,6 +14,7 @@ import numpy as np
 from trafficjax.control.registry import available_controllers, make_controller
 from trafficjax.errors import ConfigError
 from trafficjax.experiments.table import Table
+from trafficjax.model import get_model
 from trafficjax.scenario.load import load_scenario
 from trafficjax.simulate import SimulationResult, simulate
 
@@ -159,3 +160,32 @@ def plot_relative(comparison: Comparison, path, measures=HEADLINE) -> Path:
     ax.set_title(f"{comparison.scenario} · {comparison.model} · demand {comparison.demand}")
     ax.legend(fontsize=7, ncols=3)
     return save_figure(fig, path)
+
+
+def write_comparison(comparison, out: Path) -> dict:
+    """Table (md/csv/json), relative-change figure, space-time diagrams of no control and the best."""
+    from trafficjax.plots import space_time_density
+
+    paths = comparison.table.write(out, "table1")
+    paths["relative"] = str(plot_relative(comparison, out / "relative_change.png"))
+    best = comparison.best("TTS")
+    sc_name, model = comparison.scenario, comparison.model
+    net = get_model(model).build_network(load_scenario(sc_name))
+    runs = {}
+    for stem, label in (("spacetime_no_control", "no-control"), ("spacetime_best", best)):
+        if label not in runs:
+            spec = comparison.results[label].controller
+            runs[label] = simulate(
+                sc_name,
+                model=model,
+                controller=spec,
+                seeds=1,
+                demand=comparison.demand,
+                horizon_s=comparison.horizon_s,
+                record=True,
+            )
+        paths[stem] = str(
+            space_time_density(net, runs[label].trajectory, out / f"{stem}.png", title=f"{sc_name} · {label}")
+        )
+    paths["best"] = best
+    return paths

@@ -27,10 +27,10 @@ import numpy as np
 from trafficjax.control.registry import make_controller
 from trafficjax.errors import ConfigError
 from trafficjax.fileio import write_json
+from trafficjax.model import get_model
 from trafficjax.network import Demand, Topology
 from trafficjax.rollout import make_episode, n_steps, seed_keys
 from trafficjax.scenario.load import load_scenario
-from trafficjax.simulate import get_model
 
 DEFAULT_CONTROLLERS = ("no-control", "equal-split", "scats", "scoot", "backpressure", "alinea")
 DEFAULT_LEVELS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3)

@@ -155,8 +155,7 @@ def _stage_train(out: Path, model: str, budget: Budget, progress: bool) -> dict:
 
 
 def _stage_table1(out: Path, model: str, budget: Budget, policies: dict[str, str]) -> dict:
-    from trafficjax.commands.compare import write_comparison
-    from trafficjax.experiments.compare import compare
+    from trafficjax.experiments.compare import compare, write_comparison
 
     comparison = compare(
         "mainz_a60",
