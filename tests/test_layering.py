@@ -22,7 +22,7 @@ PACKAGE = Path(trafficjax.__file__).parent
 # any other name is one module (a package name means its __init__).
 LAYERS = [
     # foundation: errors, file reading, batch axes; the network pytree, the model interface and registry
-    ["trafficjax.errors", "trafficjax.fileio", "trafficjax.batching"],
+    ["trafficjax.errors", "trafficjax.fileio", "trafficjax.batching", "trafficjax.cost"],
     ["trafficjax.network", "trafficjax.model", "trafficjax.fd"],
     ["trafficjax.plots", "trafficjax.compile_cache"],
     ["trafficjax.scenario", "trafficjax.scenario."],  # files -> validated spec -> arrays
@@ -37,8 +37,9 @@ LAYERS = [
         "trafficjax.control.params",
         "trafficjax.control.registry",
     ],
-    ["trafficjax.rollout"],  # the one rollout engine
-    ["trafficjax.control.", "trafficjax.env_wrappers", "trafficjax.detectors"],  # controllers, env wrappers
+    ["trafficjax.rollout", "trafficjax.vary"],  # the one rollout engine; parameter grids over it
+    # controllers, env wrappers, compiled rollouts
+    ["trafficjax.control.", "trafficjax.env_wrappers", "trafficjax.detectors", "trafficjax.compiled"],
     ["trafficjax.env"],  # the RL environment
     ["trafficjax.dqn", "trafficjax.dqn."],  # learning on the environment
     # applications of the engine
@@ -47,7 +48,8 @@ LAYERS = [
     ["trafficjax"],  # the public API (re-exports)
     # studies built on all of it: experiments, and SUMO runs cross-checked against them
     ["trafficjax.experiments", "trafficjax.experiments.", "trafficjax.sumo", "trafficjax.sumo."],
-    ["trafficjax.commands", "trafficjax.commands.", "trafficjax.cli"],  # the command line
+    # the command line, and sweeps of its commands
+    ["trafficjax.commands", "trafficjax.commands.", "trafficjax.cli", "trafficjax.sweep", "trafficjax.sweep."],
 ]
 
 
