@@ -65,6 +65,7 @@ def test_kendall_tau_by_hand():
     assert kendall_tau([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert kendall_tau([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
     assert kendall_tau([1, 2, 3], [1, 3, 2]) == pytest.approx(1 / 3)  # 2 concordant, 1 discordant pair
+    assert kendall_tau([1, 2, np.nan, 3], [3, 2, 1, 0]) == pytest.approx(-1.0)  # a missing controller is left out
 
 
 def test_missing_sumo_is_a_named_error(monkeypatch, tmp_path):

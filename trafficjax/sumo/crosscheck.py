@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trafficjax.errors import ConfigError
 from trafficjax.experiments.compare import compare, resolve_controllers
 from trafficjax.experiments.table import Table
 from trafficjax.metrics import MEASURES
@@ -29,6 +30,8 @@ MACRO_MODELS = ("ctm", "metanet")
 def kendall_tau(x, y) -> float:
     """Kendall's τ-b of two equally long sequences (ties counted as in Kendall 1945); nan if constant."""
     x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    both = np.isfinite(x) & np.isfinite(y)  # a controller missing in one model is left out
+    x, y = x[both], y[both]
     i, j = np.triu_indices(len(x), k=1)
     dx, dy = np.sign(x[i] - x[j]), np.sign(y[i] - y[j])
     concordant = float(np.sum(dx * dy))
@@ -42,7 +45,8 @@ def relative_change(values: dict[str, dict[str, np.ndarray]], measure: str) -> d
     base = np.asarray(values["no-control"][measure], np.float64)
     if np.any(np.abs(base) < ZERO):
         return {c: None for c in values}
-    return {c: float(np.mean(100.0 * (np.asarray(v[measure]) - base) / base)) for c, v in values.items()}
+    change = {c: float(np.mean(100.0 * (np.asarray(v[measure]) - base) / base)) for c, v in values.items()}
+    return {c: x if np.isfinite(x) else None for c, x in change.items()}
 
 
 def sumo_values(scenario, chosen: dict[str, str], seeds: int, workdir: Path, progress=None, **kwargs) -> dict:
@@ -58,6 +62,21 @@ def sumo_values(scenario, chosen: dict[str, str], seeds: int, workdir: Path, pro
             wall += run.wall_s
         values[label] = {m: np.array([r[m] for r in runs]) for m in runs[0]}
     return values, wall
+
+
+def _macro_values(sc, controllers, model, seeds, pattern, horizon_s, policies, chosen) -> dict:
+    """Per-seed measures of every label in one macroscopic model. A policy is tied to the network
+    it was trained on (a CTM policy does not fit METANET's segments): where the policies do not
+    fit, the baselines run alone and the policies' values are NaN (left out of τ)."""
+    kwargs = dict(model=model, seeds=seeds, demand=pattern, horizon_s=horizon_s)
+    try:
+        comp = compare(sc, controllers, policies=policies, **kwargs)
+    except ConfigError:
+        if not policies:
+            raise
+        comp = compare(sc, controllers, **kwargs)
+    missing = {m: np.full(seeds, np.nan) for m in MEASURES}
+    return {label: comp.results[label].measures if label in comp.results else missing for label in chosen}
 
 
 def crosscheck(
@@ -80,10 +99,7 @@ def crosscheck(
     pattern = demand or sc.spec.demand.default
     values = {}
     for model in MACRO_MODELS:
-        comp = compare(
-            sc, controllers, model=model, seeds=seeds, demand=pattern, horizon_s=horizon_s, policies=policies
-        )
-        values[model] = {label: comp.results[label].measures for label in chosen}
+        values[model] = _macro_values(sc, controllers, model, seeds, pattern, horizon_s, policies, chosen)
     values["sumo"], sumo_wall = sumo_values(
         sc, chosen, seeds, out / "runs", progress, demand=pattern, horizon_s=horizon_s, driver=driver
     )
