@@ -381,7 +381,7 @@ def _corridor_table(rows: list[dict]) -> str:
                 r["batch"],
                 r.get("cells", "–"),
                 f"{r['horizon_s']:g}" if r.get("horizon_s") else "scenario's",
-                _cell(r, "episodes_per_s", ",.1f"),
+                _cell(r, "episodes_per_s", ",.1f" if r["episodes_per_s"] >= 10 else ".3g"),
                 _cell(r, "cell_updates_per_s", ".3g"),
                 _cell(r, "compile_s", ".1f"),
                 _cell(r, "peak_rss_mb", ",.0f"),
