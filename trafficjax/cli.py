@@ -19,6 +19,7 @@ COMMANDS = [
     "compare",
     "ablate",
     "reproduce",
+    "calibrate",
     "import_osm",
     "sumo",
     "sweep",

@@ -40,5 +40,7 @@ def run(args) -> int:
     comparison = compare_options(args, progress=lambda name: print(f"  {name} …"))
     print(comparison.table.to_markdown())
     paths = write_comparison(comparison, args.out)
+    if "study" in paths:
+        print("\nthe study's Table 1 beside ours:\n" + Path(paths["study"]).read_text())
     print(f"best by TTS: {paths['best']}; wrote {args.out}")
     return 0

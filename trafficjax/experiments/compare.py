@@ -167,6 +167,12 @@ def write_comparison(comparison, out: Path) -> dict:
     from trafficjax.plots import space_time_density
 
     paths = comparison.table.write(out, "table1")
+    if comparison.scenario.startswith("mainz_a60"):  # the study's network: its Table 1 beside ours
+        from trafficjax.experiments.study import side_by_side
+
+        text = side_by_side({k: r.measures for k, r in comparison.results.items()})
+        (Path(out) / "study_side_by_side.md").write_text(text + "\n")
+        paths["study"] = str(Path(out) / "study_side_by_side.md")
     paths["relative"] = str(plot_relative(comparison, out / "relative_change.png"))
     best = comparison.best("TTS")
     sc_name, model = comparison.scenario, comparison.model

@@ -98,10 +98,14 @@ def _section_table1(out: Path, s: dict, budget: dict) -> list[str]:
             f"average delay by {_pct(change['DELAYAVG'][src][0])} against no control."
         )
     table = (out / "table1" / "table1.md").read_text()
+    study = out / "table1" / "study_side_by_side.md"
+    beside = ["", "The study's Table 1 beside ours (change against no control, measure by measure):", ""]
+    beside += [study.read_text()] if study.is_file() else []
     return [
         *lines,
         "",
         table,
+        *(beside if study.is_file() else []),
         "![relative change](table1/relative_change.png)",
         "",
         "![no control](table1/spacetime_no_control.png)",
