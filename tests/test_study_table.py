@@ -27,7 +27,7 @@ def test_side_by_side_changes_against_no_control():
     text = side_by_side(ours)
     veharr = next(line for line in text.splitlines() if line.startswith("| VEHARR "))
     cells = [c.strip() for c in veharr.strip("|").split("|")]
-    assert cells[2:] == ["2227", "1000", "+5.0 %", "+10.0 %", "+2.9 %", "–"]
+    assert cells[2:] == ["2,227", "1,000", "+5.0 %", "+10.0 %", "+2.9 %", "–"]
     delay = next(line for line in text.splitlines() if line.startswith("| DELAYAVG "))
     assert "-7.7 %" in delay and "-10.0 %" in delay  # the study's 527.20 vs 571.42, ours 450 vs 500
     assert "| STOPSAVG (proxy) |" in text

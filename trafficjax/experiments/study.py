@@ -29,6 +29,10 @@ def study_table1() -> dict:
     return yaml.safe_load(text)
 
 
+def _num(x: float) -> str:
+    return f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.4g}"
+
+
 def _pct(new: float, base: float) -> float:
     return 100.0 * (new - base) / base if base else float("nan")
 
@@ -50,7 +54,7 @@ def side_by_side(values: dict[str, dict[str, np.ndarray]]) -> str:
             continue
         s_base = study["no_control"][m][0]
         ours_base = float(np.mean(base[m])) if m in base else float("nan")
-        row = [m + (" (proxy)" if m in PROXIES else ""), MEASURES[m][0], f"{s_base:.4g}", f"{ours_base:.4g}"]
+        row = [m + (" (proxy)" if m in PROXIES else ""), MEASURES[m][0], _num(s_base), _num(ours_base)]
         for c in controlled:
             row.append(f"{_pct(study[c][m][0], s_base):+.1f} %")
             if c in ours and m in ours[c] and m in base:
