@@ -56,7 +56,8 @@ def merge_net():
 
 @pytest.fixture(scope="module")
 def mainz_net():
-    return tj.load_scenario("mainz_a60").network
+    # The estimate: its round speeds (100 / 55 km/h) make the hand-computed travel times below exact.
+    return tj.load_scenario("mainz_a60_estimated").network
 
 
 def observation(net, time_s=60.0, density=None, inflow=None, outflow=None) -> Observation:
@@ -273,7 +274,7 @@ def test_mtfc_update_by_hand(merge_net):
 @pytest.mark.parametrize("name", BASELINES)
 def test_baseline_acts_batched_under_jit(name, model, mainz_net):
     mdl = tj.get_model(model)
-    net = mdl.build_network(tj.load_scenario("mainz_a60")) if model != "ctm" else mainz_net
+    net = mdl.build_network(tj.load_scenario("mainz_a60_estimated")) if model != "ctm" else mainz_net
     ctrl = make_controller(name)
     c = net.topo.n_cells
     rng = np.random.default_rng(0)
