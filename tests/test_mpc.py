@@ -11,7 +11,7 @@ from trafficjax.control import make_controller
 from trafficjax.control.mpc import mpc, observed_state, project, ramp_storage
 from trafficjax.errors import ConfigError
 from trafficjax.observe import initial_observation
-from trafficjax.rollout import n_intervals, n_steps, run_interval
+from trafficjax.rollout import Problem, n_intervals, n_steps, run_interval, start
 from trafficjax.scenario.load import parse_scenario
 
 # A metered on-ramp joins a single-lane road: 1,300 + 700 veh/h against 1,800 veh/h downstream, and
@@ -38,21 +38,21 @@ def _controls(scenario, controller, model="ctm", horizon_s=None):
     net = mdl.build_network(scenario)
     horizon = horizon_s or scenario.spec.simulation.horizon_s
     demand, total = scenario.demand(), n_steps(net, horizon)
-    knots = demand.sample(jax.random.key(0))
+    problem = Problem(net, demand)
 
     def interval(carry, j):
-        state, cstate, acc, obs = carry
+        sim, cstate, obs = carry
         control, cstate = controller.act(net, obs, cstate, jax.random.fold_in(jax.random.key(1), j))
-        state, acc, obs, _ = run_interval(mdl, net, demand, knots, jax.random.key(2), state, acc, control, j, total)
-        return (state, cstate, acc, obs), (control.speed_limit_kmh, control.ramp_green)
+        sim, obs, _ = run_interval(mdl, problem, sim, control, total)
+        return (sim, cstate, obs), (control.speed_limit_kmh, control.ramp_green)
 
     @jax.jit
     def run():
-        state = mdl.init_state(net)
-        obs = initial_observation(net, state.vehicles, state.queue_veh)
-        carry = (state, controller.init(net), metrics.Accumulators.zeros(), obs)
-        (state, _, acc, _), (limits, rates) = jax.lax.scan(interval, carry, jnp.arange(n_intervals(net, horizon)))
-        return limits, rates, metrics.finalize(acc, state.vehicles, state.queue_veh)["TTS"]
+        sim = start(mdl, problem, jax.random.key(0), jax.random.key(2))
+        obs = initial_observation(net, sim.model.vehicles, sim.model.queue_veh)
+        carry = (sim, controller.init(net), obs)
+        (sim, _, _), (limits, rates) = jax.lax.scan(interval, carry, jnp.arange(n_intervals(net, horizon)))
+        return limits, rates, metrics.finalize(sim.acc, sim.model.vehicles, sim.model.queue_veh)["TTS"]
 
     return tuple(np.asarray(x) for x in run())
 

@@ -14,6 +14,10 @@ Contract (per decision, every ``control_interval_s``, default 60 s):
 - episode: ``horizon_s`` of simulated time; it ends by time only, so ``terminated`` is always
   False and ``truncated`` is True at the last decision. With ``auto_reset`` the state is reset
   inside ``step`` and ``info["final_obs"]`` keeps the last observation of the old episode.
+- batch: the key's shape. ``reset(key ())`` and ``step`` with one key run one environment;
+  keys (B,) run B environments in lockstep (observations and actions (B, ·), the model's
+  arrays batch-last, one shared decision counter), each equal to the one-key run.
+  ``env_wrappers`` adds the automatic reset and the split over devices around the one step.
 """
 
 from __future__ import annotations
@@ -24,13 +28,14 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from trafficjax import metrics
+from trafficjax import env_wrappers, metrics
+from trafficjax.batching import over_trailing
 from trafficjax.control.base import Control
 from trafficjax.errors import ConfigError
 from trafficjax.model import get_model
-from trafficjax.network import Demand, Network
+from trafficjax.network import Network
 from trafficjax.observe import Observation, initial_observation, segment_features
-from trafficjax.rollout import BATCH_AXIS, n_intervals, n_steps, run_interval, split_over_devices
+from trafficjax.rollout import Problem, SimState, n_intervals, n_steps, run_interval, start
 from trafficjax.scenario.load import load_scenario
 
 
@@ -64,23 +69,29 @@ class EnvConfig:
             raise ConfigError(f"reward_sharing is a share in [0, 1], got {self.reward_sharing}")
 
 
-@struct.dataclass
-class EnvParams:
-    """Dynamic inputs an experiment may vmap over: the network parameters and the demand."""
-
-    net: Network
-    demand: Demand
+EnvParams = Problem  # the dynamic inputs an experiment may vmap over: network parameters and demand
 
 
 @struct.dataclass
 class EnvState:
+    """The simulation's state (``rollout.SimState``, kept as flat fields: checkpoints store them
+    by name), the last observation and the return so far."""
+
     model_state: object
     acc: metrics.Accumulators
     obs: Observation
-    knots_vph: jax.Array  # (O, K) this episode's sampled demand knots
-    k_arrivals: jax.Array  # key for Poisson arrivals
-    interval: jax.Array  # () decisions taken so far
-    episode_return: jax.Array  # ()
+    knots_vph: jax.Array  # (O, K, *B) the episodes' sampled demand knots
+    k_arrivals: jax.Array  # (*B) keys for Poisson arrivals
+    interval: jax.Array  # () decisions taken so far (shared by a batch)
+    episode_return: jax.Array  # (*B)
+
+    @property
+    def sim(self) -> SimState:
+        return SimState(self.model_state, self.acc, self.knots_vph, self.k_arrivals, self.interval)
+
+    @classmethod
+    def of(cls, sim: SimState, obs: Observation, episode_return: jax.Array) -> EnvState:
+        return cls(sim.model, sim.acc, obs, sim.knots_vph, sim.k_arrivals, sim.interval, episode_return)
 
 
 def _segment_sum(net: Network, values):
@@ -166,159 +177,69 @@ class SuperSegmentEnv:
             own = own + cfg.exit_weight * self.exit_share(net, obs)
         return (1.0 - cfg.reward_sharing) * own + cfg.reward_sharing * own.mean()
 
-    # --- dynamics -------------------------------------------------------------------------
+    # --- dynamics: one reset and one step, the batch being the key's shape ------------------
+    def _per_env(self, fn, batch, in_axes, out_axes=0):
+        """``fn`` of one environment vmapped over the batch (itself for one key)."""
+        return over_trailing(fn, batch, in_axes, out_axes)
+
+    def _obs_axes(self, obs: Observation):
+        return jax.tree.map(lambda _: -1, obs).replace(time_s=None)
+
     def reset(self, key: jax.Array, params: EnvParams | None = None):
-        """Start an episode: empty network, demand knots sampled from ``key``."""
+        """Start an episode per key (keys () or (B,)): empty network, demand knots sampled from the
+        key. Returns observations (*B, D) and the state."""
         params = params or self.default_params()
-        k_demand, k_arrivals = jax.random.split(key)
-        model_state = self.model.init_state(params.net)
-        obs = initial_observation(params.net, model_state.vehicles, model_state.queue_veh)
-        state = EnvState(
-            model_state=model_state,
-            acc=metrics.Accumulators.zeros(),
-            obs=obs,
-            knots_vph=params.demand.sample(k_demand),
-            k_arrivals=k_arrivals,
-            interval=jnp.zeros((), jnp.int32),
-            episode_return=jnp.zeros((), jnp.float32),
-        )
-        return self.observation(params.net, obs), state
+        batch = _batch_of(key)
+        k_demand, k_arrivals = over_trailing(lambda k: tuple(jax.random.split(k)), batch, 0, 0)(key)
+        sim = start(self.model, params, k_demand, k_arrivals)
+        obs = initial_observation(params.net, sim.model.vehicles, sim.model.queue_veh)
+        state = EnvState.of(sim, obs, jnp.zeros(batch, jnp.float32))
+        observe = self._per_env(self.observation, batch, (None, self._obs_axes(obs)))
+        return observe(params.net, obs), state
 
     def control(self, net: Network, action: jax.Array) -> Control:
         """Speed limits (G,) from action indices; signals stay green."""
         return Control.free(net).replace(speed_limit_kmh=self.speeds[action])
 
-    def _simulate(self, params: EnvParams, state: EnvState, control: Control):
-        """One control interval of the model under ``control``: (model state, sums, observation)."""
-        model_state, acc, obs, _ = run_interval(
-            self.model,
-            params.net,
-            params.demand,
-            state.knots_vph,
-            state.k_arrivals,
-            state.model_state,
-            state.acc,
-            control,
-            state.interval,
-            self._total_steps,
-        )
-        return model_state, acc, obs
-
-    def _advance(self, state: EnvState, model_state, acc, obs, per_segment, done, next_obs):
-        """The state after a decision and the ``info`` both step functions return."""
+    def transition(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams | None = None):
+        """One decision for one control interval, without the automatic reset; actions (*B, G).
+        Returns (obs (*B, D), state, reward (*B,), done (*B,), info)."""
+        params = params or self.default_params()
+        net, batch = params.net, _batch_of(key)
+        control = self._per_env(self.control, batch, (None, 0), -1)(net, action)
+        sim, obs, _ = run_interval(self.model, params, state.sim, control, self._total_steps)
+        axes = self._obs_axes(obs)
+        per_segment = self._per_env(self.reward, batch, (None, axes))(net, obs)
+        next_obs = self._per_env(self.observation, batch, (None, axes))(net, obs)
         reward = per_segment.sum(axis=-1)
-        stepped = state.replace(
-            model_state=model_state,
-            acc=acc,
-            obs=obs,
-            interval=state.interval + 1,
-            episode_return=state.episode_return + reward,
-        )
+        done = jnp.broadcast_to(sim.interval >= self.n_intervals, batch)
+        stepped = EnvState.of(sim, obs, state.episode_return + reward)
         info = {
             "reward_per_segment": per_segment,
             "terminated": jnp.zeros_like(done),
             "truncated": done,
             "final_obs": next_obs,
             "episode_return": stepped.episode_return,
-            "measures": metrics.finalize(acc, model_state.vehicles, model_state.queue_veh),
+            "measures": metrics.finalize(sim.acc, sim.model.vehicles, sim.model.queue_veh),
         }
-        return stepped, info
+        return next_obs, stepped, reward, done, info
 
     def step(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams | None = None):
-        """Apply one decision for one control interval; returns (obs, state, reward, done, info)."""
-        params = params or self.default_params()
-        net = params.net
-        model_state, acc, obs = self._simulate(params, state, self.control(net, action))
-        per_segment = self.reward(net, obs)
-        reward = per_segment.sum()
-        done = state.interval + 1 >= self.n_intervals
-        next_obs = self.observation(net, obs)
-        stepped, info = self._advance(state, model_state, acc, obs, per_segment, done, next_obs)
-        if self.config.auto_reset:
-            reset_obs, reset_state = self.reset(key, params)
-            stepped = jax.tree.map(lambda r, s: jnp.where(done, r, s), reset_state, stepped)
-            next_obs = jnp.where(done, reset_obs, next_obs)
-        return next_obs, stepped, reward, done, info
+        """``transition``, then (with ``config.auto_reset``) a fresh episode from ``key`` where one
+        ended (``env_wrappers.auto_reset``)."""
+        out = self.transition(key, state, action, params)
+        return env_wrappers.auto_reset(self, key, out, params) if self.config.auto_reset else out
 
-    # --- a batch in lockstep, episodes on the last axis (training and the vector env) ------
-    # The CTM vectorises over a trailing episode axis (Model.batch_last) several times faster
-    # than over a leading vmap axis, so a batch of B environments that start together keeps its
-    # model arrays (C, B) and shares one decision counter; observations and actions are (B, ·).
-
-    def _obs_axes(self, obs: Observation):
-        return jax.tree.map(lambda _: -1, obs).replace(time_s=None)
-
-    def reset_batch(self, keys: jax.Array, params: EnvParams | None = None):
-        """Start B episodes at once: ``keys`` (B,) → observations (B, D) and a batched state.
-
-        Environment i matches ``reset(keys[i])`` exactly."""
-        params = params or self.default_params()
-        b = keys.shape[0]
-        k_demand, k_arrivals = jax.vmap(lambda k: tuple(jax.random.split(k)))(keys)
-        init = self.model.init_state(params.net)
-        model_state = jax.tree.map(lambda x: jnp.broadcast_to(x[..., None], (*x.shape, b)), init)
-        obs = initial_observation(params.net, model_state.vehicles, model_state.queue_veh)
-        state = EnvState(
-            model_state=model_state,
-            acc=metrics.Accumulators.zeros((b,)),
-            obs=obs,
-            knots_vph=jax.vmap(params.demand.sample, out_axes=-1)(k_demand),
-            k_arrivals=k_arrivals,
-            interval=jnp.zeros((), jnp.int32),
-            episode_return=jnp.zeros((b,), jnp.float32),
-        )
-        observe_all = jax.vmap(self.observation, in_axes=(None, self._obs_axes(obs)))
-        return observe_all(params.net, obs), state
-
-    def step_batch(self, keys: jax.Array, state: EnvState, actions: jax.Array, params: EnvParams | None = None):
-        """One decision for B environments in lockstep; ``actions`` (B, G). Returns batched
-        (obs (B, D), state, reward (B,), done (B,), info); environment i matches ``step``."""
-        params = params or self.default_params()
-        net = params.net
-        control = jax.vmap(self.control, in_axes=(None, 0), out_axes=-1)(net, actions)
-        model_state, acc, obs = self._simulate(params, state, control)
-        axes = self._obs_axes(obs)
-        per_segment = jax.vmap(self.reward, in_axes=(None, axes))(net, obs)
-        reward = per_segment.sum(axis=-1)
-        done = jnp.broadcast_to(state.interval + 1 >= self.n_intervals, reward.shape)
-        next_obs = jax.vmap(self.observation, in_axes=(None, axes))(net, obs)
-        stepped, info = self._advance(state, model_state, acc, obs, per_segment, done, next_obs)
-        if self.config.auto_reset:
-            ended = stepped.interval >= self.n_intervals
-            reset_obs, reset_state = self.reset_batch(keys, params)
-            stepped = jax.tree.map(lambda r, s: jnp.where(ended, r, s), reset_state, stepped)
-            next_obs = jnp.where(ended, reset_obs, next_obs)
-        return next_obs, stepped, reward, done, info
+    # The batch is the key's shape; these names stay for callers that say which they mean.
+    reset_batch = reset
+    step_batch = step
 
     def sharded_step_batch(self):
-        """``step_batch`` with the batch split over the local devices (``shard_map``; e.g. CPU
-        cores exposed by ``rollout.use_cpu_cores``), the same numbers; ``step_batch`` itself on
-        one device. A batch that does not divide by the device count is padded with copies of its
-        first environment, which are dropped from the outputs."""
-        n_dev = jax.local_device_count()
-        if n_dev == 1:
-            return self.step_batch
-        spec = jax.sharding.PartitionSpec
-        batch_last = lambda x: spec(*(None,) * (x.ndim - 1), BATCH_AXIS) if x.ndim else spec()  # noqa: E731
-
-        def step(keys, state, actions, params=None):
-            params = params or self.default_params()
-            batch, pad = keys.shape[0], -keys.shape[0] % n_dev
-            if pad:
-                keys, actions = (jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]) for x in (keys, actions))
-                state = jax.tree.map(lambda x: _pad_last(x, pad) if x.ndim else x, state)
-            state_spec, first = jax.tree.map(batch_last, state), spec(BATCH_AXIS)
-            in_specs, out_specs = (first, state_spec, first, spec()), (first, state_spec, first, first, first)
-            sharded = split_over_devices(self.step_batch, n_dev, in_specs, out_specs)
-            obs, state, reward, done, info = sharded(keys, state, actions, params)
-            if pad:
-                obs, reward, done, info = jax.tree.map(lambda x: x[:batch], (obs, reward, done, info))
-                state = jax.tree.map(lambda x: x[..., :batch] if x.ndim else x, state)
-            return obs, state, reward, done, info
-
-        return step
+        """``step`` with the batch split over the local devices (``env_wrappers.split_over_devices``)."""
+        return env_wrappers.split_over_devices(self.step)
 
 
-def _pad_last(x, pad: int):
-    """``x`` with ``pad`` copies of its first entry on the last (batch) axis."""
-    return jnp.concatenate([x, jnp.repeat(x[..., :1], pad, axis=-1)], axis=-1)
+def _batch_of(key: jax.Array) -> tuple[int, ...]:
+    if key.ndim > 1:
+        raise ConfigError(f"the environment batch is one axis of keys, got keys of shape {key.shape}")
+    return key.shape

@@ -1,4 +1,4 @@
-"""The study's 14 network measures (Vissim names), computed macroscopically; see docs/metrics.md.
+"""The study's network measures (Vissim names) and ours, computed macroscopically; see docs/metrics.md.
 
 Accumulated inside the rollout scan, so memory stays flat however long the episode.
 """
@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from trafficjax.batching import columns
 from trafficjax.model import StepFlows
 from trafficjax.network import Network
 
@@ -98,16 +99,16 @@ class CellSums:
     def add(self, net: Network, vehicles, queue_veh, flows: StepFlows, arrivals_veh) -> CellSums:
         """Add one step; ``vehicles`` and ``queue_veh`` are the state at the start of the step."""
         dt_h = net.sim.dt_s / 3600.0
-        batch_axes = (1,) * (jnp.ndim(vehicles) - 1)
+        col = columns(vehicles)
         v = flows.speed_kmh
         vht_c = vehicles * dt_h
         vkt_c = vht_c * v
         stopped = v < net.sim.stop_speed_kmh
         up = net.topo.upstream_cell
-        has_up = np.reshape(up >= 0, up.shape + batch_axes)
+        has_up = col(up >= 0)
         up_index = np.maximum(up, 0).astype(np.uint32)  # unsigned: a constant gather, no fix-up
         upstream_moving = jnp.where(has_up, v[up_index] >= net.sim.stop_speed_kmh, False)
-        free_speed = jnp.reshape(net.free_speed_kmh, net.free_speed_kmh.shape + batch_axes)
+        free_speed = col(net.free_speed_kmh)
         return CellSums(
             vht=self.vht + vht_c,
             vkt=self.vkt + vkt_c,
@@ -129,12 +130,6 @@ def fold(acc: Accumulators, sums: CellSums) -> Accumulators:
     """Add an interval's per-cell sums to the episode's running sums (reducing the first axis)."""
     names = [f.name for f in dataclasses.fields(Accumulators)]
     return Accumulators(**{n: getattr(acc, n) + getattr(sums, n).sum(axis=0) for n in names})
-
-
-def accumulate(acc: Accumulators, net: Network, vehicles, queue_veh, flows: StepFlows, arrivals_veh) -> Accumulators:
-    """Add one step to the episode's sums (``CellSums`` + ``fold`` do this once per interval)."""
-    batch = jnp.shape(vehicles)[1:]
-    return fold(acc, CellSums.zeros(net, batch).add(net, vehicles, queue_veh, flows, arrivals_veh))
 
 
 def finalize(acc: Accumulators, vehicles, queue_veh) -> dict[str, jax.Array]:

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from trafficjax.batching import columns
 from trafficjax.model import StepFlows
 from trafficjax.network import Network
 
@@ -58,12 +59,12 @@ class Observation:
 def observe(net: Network, vehicles, queue_veh, stats: IntervalStats, time_s, interval_s) -> Observation:
     """Turn an interval's sums into an ``Observation`` (per-cell arrays may be (C, *B))."""
     per_hour = 3600.0 / interval_s
-    batch_axes = (1,) * (jnp.ndim(vehicles) - 1)
-    free = jnp.minimum(net.free_speed_kmh, net.posted_limit_kmh).reshape(-1, *batch_axes)
+    col = columns(vehicles)
+    free = col(jnp.minimum(net.free_speed_kmh, net.posted_limit_kmh))
     speed = jnp.where(stats.vht > 1e-9, stats.vkt / jnp.where(stats.vht > 1e-9, stats.vht, 1.0), free)
     return Observation(
         time_s=jnp.asarray(time_s, jnp.float32),
-        density_vpkmpl=vehicles / (net.length_km * net.lanes).reshape(-1, *batch_axes),
+        density_vpkmpl=vehicles / col(net.length_km * net.lanes),
         speed_kmh=speed,
         inflow_vph=stats.inflow_veh * per_hour,
         outflow_vph=stats.outflow_veh * per_hour,

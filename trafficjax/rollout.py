@@ -10,7 +10,6 @@ other models are vmapped over episodes. Both give the same numbers.
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
 import os
 from typing import Any
@@ -21,6 +20,7 @@ import numpy as np
 from flax import struct
 
 from trafficjax import metrics
+from trafficjax.batching import broadcast, over_trailing, trailing
 from trafficjax.control.base import Controller, cell_speed_limits, green_share
 from trafficjax.ctm.stochastic import episode_factors
 from trafficjax.errors import ConfigError
@@ -59,11 +59,6 @@ def n_intervals(net: Network, horizon_s: float) -> int:
     return -(-n_steps(net, horizon_s) // net.sim.steps_per_interval)
 
 
-def _trailing(x, batch: tuple[int, ...]):
-    """``x`` with unit axes appended for each batch axis (parameters against (·, *B) arrays)."""
-    return jnp.reshape(x, jnp.shape(x) + (1,) * len(batch))
-
-
 def demand_rates(demand: Demand, knots_vph, t_s) -> jax.Array:
     """Demand rate (S, O, *B) veh/h at times ``t_s`` (S,): ``jnp.interp`` in each origin's knots
     (O, K, *B), constant beyond the ends and right-continuous at a step (two knots at one time),
@@ -84,7 +79,7 @@ def demand_rates(demand: Demand, knots_vph, t_s) -> jax.Array:
     frac = jnp.where(below | above, 0.0, frac)
     batch = knots_vph.shape[2:]
     v_lo, v_hi = knots_vph[origin, lo], knots_vph[origin, hi]
-    return v_lo + _trailing(frac, batch) * (v_hi - v_lo)
+    return v_lo + trailing(frac, len(batch)) * (v_hi - v_lo)
 
 
 def interval_arrivals(demand: Demand, knots_vph, k_arrivals, first_step, steps: int, dt_s: float) -> jax.Array:
@@ -104,42 +99,56 @@ def interval_arrivals(demand: Demand, knots_vph, k_arrivals, first_step, steps: 
     return per_episode(k_arrivals, index, expected)
 
 
-def _over_trailing(fn, batch: tuple[int, ...], in_axes, out_axes=-1):
-    """``fn`` vmapped over each trailing batch axis (identity for an unbatched episode)."""
-    for _ in batch:
-        fn = jax.vmap(fn, in_axes=in_axes, out_axes=out_axes)
-    return fn
+@struct.dataclass
+class Problem:
+    """What episodes run on, and what an experiment may vmap over: network parameters and demand."""
+
+    net: Network
+    demand: Demand
 
 
-def run_interval(
-    model: Model,
-    net: Network,
-    demand: Demand,
-    knots_vph,
-    k_arrivals,
-    state,
-    acc,
-    control,
-    j,
-    total_steps: int,
-    *,
-    record: bool = False,
-):
-    """Simulate control interval ``j`` under ``control``: the inner ``lax.scan`` over model steps.
+@struct.dataclass
+class SimState:
+    """A simulation between two control intervals; per-cell arrays (C, *B) keep episodes last."""
+
+    model: Any  # the model's state: vehicles (C, *B), queue_veh (O, *B), ...
+    acc: metrics.Accumulators  # (*B) running sums of the measures
+    knots_vph: jax.Array  # (O, K, *B) the episodes' sampled demand knots
+    k_arrivals: jax.Array  # (*B) keys of the Poisson arrivals and the stochastic supply
+    interval: jax.Array  # () control intervals simulated so far (shared by the batch)
+
+
+def start(model: Model, problem: Problem, k_demand: jax.Array, k_arrivals: jax.Array) -> SimState:
+    """The state before the first interval of the episodes of ``k_demand`` / ``k_arrivals`` (*B
+    keys): the model's initial state and demand knots drawn from ``k_demand``."""
+    batch = k_demand.shape
+    return SimState(
+        model=broadcast(model.init_state(problem.net), batch),
+        acc=metrics.Accumulators.zeros(batch),
+        knots_vph=over_trailing(problem.demand.sample, batch, in_axes=0)(k_demand),
+        k_arrivals=k_arrivals,
+        interval=jnp.zeros((), jnp.int32),
+    )
+
+
+def run_interval(model: Model, problem: Problem, state: SimState, control, total_steps: int, *, record: bool = False):
+    """Simulate the next control interval (``state.interval``) under ``control``: the inner
+    ``lax.scan`` over model steps, the one interval function every driver wraps (``make_episode``,
+    the environment, ``mpc``'s prediction).
 
     Steps at or past ``total_steps`` (a horizon that ends mid-interval) leave everything as is.
-    Returns ``(state, acc, obs, rows)``; ``rows`` holds per-step records when ``record``.
-    ``k_arrivals`` is one key, or a (B,) batch of keys with every other array batch-last.
+    Returns ``(state, obs, rows)``; ``rows`` holds per-step records when ``record``. A batch of
+    episodes is ``state.k_arrivals``'s shape, with every per-cell array batch-last.
     """
-    dt_s = net.sim.dt_s
-    steps = net.sim.steps_per_interval
-    batch = k_arrivals.shape
+    net, j = problem.net, state.interval
+    dt_s, steps = net.sim.dt_s, net.sim.steps_per_interval
+    batch = state.k_arrivals.shape
     limits = cell_speed_limits(net, control)
     partial = total_steps % steps != 0
-    new_vehicles = interval_arrivals(demand, knots_vph, k_arrivals, j * steps, steps, dt_s)
-    step = model.step if model.batch_last else _over_trailing(model.step, batch, (None, -1, -1))
-    lane_km = _trailing(net.length_km * net.lanes, batch)
-    capacity_factor, drop_epsilon = episode_factors(net, k_arrivals)  # fixed per episode; None when off
+    new_vehicles = interval_arrivals(problem.demand, state.knots_vph, state.k_arrivals, j * steps, steps, dt_s)
+    step = model.step if model.batch_last else over_trailing(model.step, batch, (None, -1, -1))
+    lane_km = trailing(net.length_km * net.lanes, len(batch))
+    capacity_factor, drop_epsilon = episode_factors(net, state.k_arrivals)  # fixed per episode; None when off
 
     def substep(carry, xs):
         state, sums, stats = carry
@@ -166,13 +175,13 @@ def run_interval(
             row = (state.vehicles / lane_km, flows.speed_kmh, flows.outflow_veh * (3600.0 / dt_s), state.queue_veh)
         return (state, sums, stats), row
 
-    carry = (state, metrics.CellSums.zeros(net, batch), IntervalStats.zeros(net, batch))
-    (state, sums, stats), rows = jax.lax.scan(substep, carry, (jnp.arange(steps), new_vehicles))
-    acc = metrics.fold(acc, sums)  # measures' terms summed over cells once per interval
+    carry = (state.model, metrics.CellSums.zeros(net, batch), IntervalStats.zeros(net, batch))
+    (model_state, sums, stats), rows = jax.lax.scan(substep, carry, (jnp.arange(steps), new_vehicles))
+    acc = metrics.fold(state.acc, sums)  # measures' terms summed over cells once per interval
     # A last interval cut short by the horizon lasts only its live steps: rates per hour of those.
     live = jnp.clip(total_steps - j * steps, 1, steps) if partial else steps
-    obs = observe(net, state.vehicles, state.queue_veh, stats, (j * steps + live) * dt_s, live * dt_s)
-    return state, acc, obs, rows
+    obs = observe(net, model_state.vehicles, model_state.queue_veh, stats, (j * steps + live) * dt_s, live * dt_s)
+    return state.replace(model=model_state, acc=acc, interval=j + 1), obs, rows
 
 
 def _typed_keys(key) -> jax.Array:
@@ -189,37 +198,33 @@ def make_episode(model: Model, controller: Controller, horizon_s: float, *, reco
     def episode(net: Network, demand: Demand, key: jax.Array) -> Episode:
         key = _typed_keys(key)
         batch = key.shape
-        over_batch = functools.partial(_over_trailing, batch=batch)
+        problem = Problem(net, demand)
         steps = net.sim.steps_per_interval
         intervals = n_intervals(net, horizon_s)
         total = n_steps(net, horizon_s)
-        split = over_batch(lambda k: tuple(jax.random.split(k, 3)), in_axes=0, out_axes=0)
-        k_demand, k_arrivals, k_control = split(key)
-        knots = over_batch(demand.sample, in_axes=0)(k_demand)
-        state = jax.tree.map(lambda x: jnp.broadcast_to(_trailing(x, batch), x.shape + batch), model.init_state(net))
-        cstate = jax.tree.map(
-            lambda x: jnp.broadcast_to(_trailing(x, batch), jnp.shape(x) + batch), controller.init(net)
-        )
-        obs = initial_observation(net, state.vehicles, state.queue_veh)
+        k_demand, k_arrivals, k_control = over_trailing(lambda k: tuple(jax.random.split(k, 3)), batch, 0, 0)(key)
+        sim = start(model, problem, k_demand, k_arrivals)
+        cstate = broadcast(controller.init(net), batch)
+        obs = initial_observation(net, sim.model.vehicles, sim.model.queue_veh)
         obs_axes = jax.tree.map(lambda _: -1, obs).replace(time_s=None)
-        act = over_batch(controller.act, in_axes=(None, obs_axes, -1, 0))
-        fold = over_batch(jax.random.fold_in, in_axes=(0, None), out_axes=0)
+        act = over_trailing(controller.act, batch, in_axes=(None, obs_axes, -1, 0))
+        fold = over_trailing(jax.random.fold_in, batch, in_axes=(0, None), out_axes=0)
 
-        def interval(carry, j):
-            state, cstate, acc, obs = carry
-            control, cstate = act(net, obs, cstate, fold(k_control, j))
-            state, acc, obs, rows = run_interval(
-                model, net, demand, knots, k_arrivals, state, acc, control, j, total, record=record
-            )
-            return (state, cstate, acc, obs), rows
+        def interval(carry, _):
+            sim, cstate, obs = carry
+            control, cstate = act(net, obs, cstate, fold(k_control, sim.interval))
+            sim, obs, rows = run_interval(model, problem, sim, control, total, record=record)
+            return (sim, cstate, obs), rows
 
-        carry = (state, cstate, metrics.Accumulators.zeros(batch), obs)
-        (state, _, acc, _), rows = jax.lax.scan(interval, carry, jnp.arange(intervals))
+        (sim, _, _), rows = jax.lax.scan(interval, (sim, cstate, obs), None, length=intervals)
         trajectory = None
         if record:
             trajectory = Trajectory(*(r.reshape(intervals * steps, *r.shape[2:])[:total] for r in rows))
+        final = sim.model
         return Episode(
-            measures=metrics.finalize(acc, state.vehicles, state.queue_veh), final_state=state, trajectory=trajectory
+            measures=metrics.finalize(sim.acc, final.vehicles, final.queue_veh),
+            final_state=final,
+            trajectory=trajectory,
         )
 
     return episode
@@ -232,11 +237,10 @@ def seed_keys(seed: int, n: int) -> jax.Array:
 
 
 # Cells × episodes per chunk of a batch-last rollout: per-cell arrays of ~128 KiB stay in the
-# CPU's L2 cache across the ~20 passes of a step (mainz_a60, 97 cells: 256 episodes per chunk
-# ran 20 % faster per episode than one chunk of 1024 and 40 % faster than 2048).
+# CPU's L2 cache across the ~20 passes of a step (measured in benchmarks/README.md).
 CHUNK_CELL_EPISODES = 2**15
-# Longer SIMD vectors for the CPU's loop fusions (15 % faster on AVX-512 machines, bitwise the
-# same results). Options only apply to a top-level jit, so ``batched_rollout`` stays a plain
+# Longer SIMD vectors for the CPU's loop fusions (faster on AVX-512 machines, bitwise the same
+# results; benchmarks/README.md). Options only apply to a top-level jit, so ``batched_rollout`` stays a plain
 # (nestable) jit and its callers compile with them: ``run.lower(*args).compile(compiler_options=
 # CPU_COMPILER_OPTIONS)``, as ``simulate`` does.
 CPU_COMPILER_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
@@ -300,8 +304,8 @@ def batched_rollout(model: Model, controller: Controller, horizon_s: float, *, r
 
 def use_cpu_cores(n: int | None = None) -> int:
     """Expose ``n`` CPU cores (default: all this process may use) as JAX CPU devices, so that
-    ``batched_rollout`` runs a share of the batch on each (2.4× the episodes/s of one device on 2
-    cores; see benchmarks/README.md). Call it before JAX creates its first array; afterwards, or
+    ``batched_rollout`` runs a share of the batch on each (the speed-up is measured in
+    benchmarks/README.md). Call it before JAX creates its first array; afterwards, or
     when ``XLA_FLAGS`` already sets a device count, it changes nothing. Returns the device count.
     """
     if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
@@ -318,6 +322,8 @@ def compiler_options() -> dict | None:
 __all__ = [
     "Episode",
     "Observation",
+    "Problem",
+    "SimState",
     "Trajectory",
     "batched_rollout",
     "chunk_episodes",
@@ -329,5 +335,6 @@ __all__ = [
     "run_interval",
     "seed_keys",
     "split_over_devices",
+    "start",
     "use_cpu_cores",
 ]

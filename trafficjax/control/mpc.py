@@ -28,6 +28,7 @@ METANET, that speed estimate).
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -42,7 +43,7 @@ from trafficjax.errors import ConfigError
 from trafficjax.model import Model, get_model
 from trafficjax.network import Demand, Network
 from trafficjax.observe import Observation
-from trafficjax.rollout import run_interval
+from trafficjax.rollout import Problem, SimState, run_interval
 
 
 @struct.dataclass
@@ -102,6 +103,155 @@ def project(limits_kmh: jax.Array, speeds_kmh: tuple[float, ...] | None) -> jax.
     return allowed[jnp.argmin(jnp.abs(limits_kmh[..., None] - allowed), axis=-1)]
 
 
+@dataclasses.dataclass(frozen=True)
+class MPCConfig:
+    """The controller's settings (see ``mpc`` for their meaning); checked when made."""
+
+    speeds_kmh: tuple[float, ...] | None = None
+    min_kmh: float = 20.0
+    max_kmh: float = 120.0
+    horizon: int = 6
+    control_horizon: int | None = None  # None: min(4, horizon)
+    iterations: int = 15
+    learning_rate: float = 0.1
+    speed_weight: float = 0.4
+    rate_weight: float = 0.4
+    meter_ramps: bool = True
+    min_rate: float = 0.1
+    starts: tuple[float, ...] = (0.25, 0.5)
+    max_queue_veh: float | None = None
+    queue_weight: float = 1.0
+    model: str | None = None
+
+    def __post_init__(self):
+        if self.speeds_kmh is not None:
+            ok = len(self.speeds_kmh) > 0 and all(is_number(s) and s > 0 for s in self.speeds_kmh)
+            check(ok, "mpc", "speeds_kmh", self.speeds_kmh, "give positive limits in km/h, e.g. speeds_kmh=30/45/60")
+            object.__setattr__(self, "min_kmh", float(min(self.speeds_kmh)))
+            object.__setattr__(self, "max_kmh", float(max(self.speeds_kmh)))
+        min_kmh, max_kmh, horizon = self.min_kmh, self.max_kmh, self.horizon
+        check(is_number(min_kmh) and min_kmh > 0, "mpc", "min_kmh", min_kmh, "must be > 0 km/h")
+        check(is_number(max_kmh) and max_kmh >= min_kmh, "mpc", "max_kmh", max_kmh, f"must be ≥ min_kmh={min_kmh:g}")
+        check(isinstance(horizon, int) and horizon >= 1, "mpc", "horizon", horizon, "must be a whole number ≥ 1")
+        if self.control_horizon is None:
+            object.__setattr__(self, "control_horizon", min(4, horizon))
+        nc, its, lr = self.control_horizon, self.iterations, self.learning_rate
+        ok = isinstance(nc, int) and 1 <= nc <= horizon
+        check(ok, "mpc", "control_horizon", nc, f"must be in 1 … horizon={horizon}")
+        check(isinstance(its, int) and its >= 0, "mpc", "iterations", its, "must be ≥ 0")
+        check(is_number(lr) and lr > 0, "mpc", "learning_rate", lr, "must be > 0")
+        for key in ("speed_weight", "rate_weight"):
+            value = getattr(self, key)
+            check(is_number(value) and value >= 0, "mpc", key, value, "must be ≥ 0")
+        rate, q, qw = self.min_rate, self.max_queue_veh, self.queue_weight
+        check(is_number(rate) and 0 <= rate <= 1, "mpc", "min_rate", rate, "must be in [0, 1]")
+        if q is not None:
+            check(is_number(q) and q >= 0, "mpc", "max_queue_veh", q, "must be ≥ 0 veh")
+        check(is_number(qw) and qw >= 0, "mpc", "queue_weight", qw, "must be ≥ 0")
+        ok = all(is_number(x) and 0 <= x <= 1 for x in self.starts)
+        check(ok, "mpc", "starts", self.starts, "give shares of the ranges in [0, 1], e.g. starts=0.3/0.7")
+        if self.model is not None:
+            get_model(self.model)  # an unknown name fails here, naming the registered models
+
+    @property
+    def span_kmh(self) -> float:
+        return self.max_kmh - self.min_kmh
+
+    @property
+    def lowest_rate(self) -> float:
+        return self.min_rate if self.meter_ramps else 1.0
+
+
+def plan_controls(cfg: MPCConfig, x, r):
+    """Per-interval limits (Np, G) and rates (Np, R) from plans (Nc, ·) in shares of their ranges,
+    held after Nc."""
+    held = jnp.minimum(jnp.arange(cfg.horizon), cfg.control_horizon - 1)
+    return cfg.min_kmh + cfg.span_kmh * x[held], cfg.lowest_rate + (1.0 - cfg.lowest_rate) * r[held]
+
+
+def predictor_for(cfg: MPCConfig, net: Network) -> Model:
+    """The model that predicts: ``cfg.model``, or the CTM for networks without ``model_params``."""
+    predictor = get_model(cfg.model or ("ctm" if net.model_params is None else "metanet"))
+    if (net.model_params is None) != (predictor.name == "ctm"):  # only CTM networks carry none
+        raise ConfigError(
+            f"mpc predicts with {predictor.name!r} but the network is another model's; use mpc:model=NAME"
+        )
+    return predictor
+
+
+def predicted_cost(cfg: MPCConfig, predictor: Model, net: Network, state, demand_vph, key, plans, previous):
+    """Predicted J of ``plans`` (x (Nc, G), r (Nc, R)) from the model ``state`` (Hegyi 2005, eq. 20);
+    ``previous``: the (limit, rate) shares applied in the last interval."""
+    (x, r), (prev_x, prev_r) = plans, previous
+    forecast, knots = hold_forecast(demand_vph)
+    limits, rates = plan_controls(cfg, x, r)
+    no_cycle = jnp.zeros(net.topo.n_signals, jnp.float32)
+    problem, total = Problem(net, forecast), cfg.horizon * net.sim.steps_per_interval
+
+    def interval(sim, k):
+        sim, _, _ = run_interval(predictor, problem, sim, Control(limits[k], rates[k], no_cycle, no_cycle), total)
+        over = jnp.maximum(ramp_storage(net, sim.model) - (cfg.max_queue_veh or 0.0), 0.0)
+        return sim, jnp.sum(over**2)
+
+    sim = SimState(state, metrics.Accumulators.zeros(), knots, key, jnp.zeros((), jnp.int32))
+    sim, excess = jax.lax.scan(interval, sim, jnp.arange(cfg.horizon))
+    dv = jnp.diff(jnp.concatenate([prev_x[None], x]), axis=0) * (cfg.span_kmh / cfg.max_kmh)
+    dr = jnp.diff(jnp.concatenate([prev_r[None], r]), axis=0) * (1.0 - cfg.lowest_rate)
+    j = sim.acc.vht + sim.acc.latent_vh + cfg.speed_weight * jnp.sum(dv**2) + cfg.rate_weight * jnp.sum(dr**2)
+    return j if cfg.max_queue_veh is None else j + cfg.queue_weight * jnp.sum(excess)
+
+
+def optimise(cfg: MPCConfig, cost, plans):
+    """Projected Adam on relaxed plans (shares of their ranges); limits then projected to the set."""
+    opt = optax.adam(cfg.learning_rate)
+
+    def descend(carry, _):
+        plans, opt_state = carry
+        updates, opt_state = opt.update(jax.grad(cost)(plans), opt_state, plans)
+        plans = jax.tree.map(lambda p: jnp.clip(p, 0.0, 1.0), optax.apply_updates(plans, updates))
+        return (plans, opt_state), None
+
+    (plans, _), _ = jax.lax.scan(descend, (plans, opt.init(plans)), None, length=cfg.iterations)
+    limits = project(cfg.min_kmh + cfg.span_kmh * plans[0], cfg.speeds_kmh)
+    return (limits - cfg.min_kmh) / max(cfg.span_kmh, 1e-9), plans[1]
+
+
+def init_plan(cfg: MPCConfig, net: Network) -> MPCState:
+    """No limit and open ramps, planned and applied."""
+    g, r = net.topo.n_groups, net.topo.n_signals
+    return MPCState(
+        plan=jnp.ones((cfg.control_horizon, g), jnp.float32),
+        rate_plan=jnp.ones((cfg.control_horizon, r), jnp.float32),
+        applied=jnp.ones(g, jnp.float32),
+        applied_rate=jnp.ones(r, jnp.float32),
+    )
+
+
+def act(cfg: MPCConfig, net: Network, obs, cstate: MPCState, key):
+    """One receding-horizon decision: optimise from every start, apply the best plan's first step."""
+    predictor = predictor_for(cfg, net)
+    state = observed_state(predictor, net, obs)
+    previous = (cstate.applied, cstate.applied_rate)
+    cost = lambda plans: predicted_cost(cfg, predictor, net, state, obs.demand_vph, key, plans, previous)  # noqa: E731
+    # Starts: the last plan one interval on, and uniform plans. (At the top of the range a limit
+    # above the free speed, or an open ramp signal, has zero gradient: min() kinks.)
+    shift = lambda p: jnp.concatenate([p[1:], p[-1:]])  # noqa: E731
+    warm = (shift(cstate.plan), shift(cstate.rate_plan))
+    initial = jax.tree.map(lambda p: jnp.stack([p, *(jnp.full_like(p, x) for x in cfg.starts)]), warm)
+    optimised = jax.vmap(functools.partial(optimise, cfg, cost))(initial)
+    free = jax.tree.map(lambda p: jnp.ones_like(p[:1]), optimised)  # top limit, open ramps
+    candidates = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), optimised, free)
+    x, r = jax.tree.map(lambda c: c[jnp.argmin(jax.vmap(cost)(candidates))], candidates)
+    rate = cfg.lowest_rate + (1.0 - cfg.lowest_rate) * r[0]
+    control = Control(
+        speed_limit_kmh=cfg.min_kmh + cfg.span_kmh * x[0],
+        ramp_green=rate,
+        ramp_cycle_s=jnp.zeros_like(rate),
+        ramp_offset_s=jnp.zeros_like(rate),
+    )
+    return control, MPCState(plan=x, rate_plan=r, applied=x[0], applied_rate=r[0])
+
+
 def mpc(
     speeds_kmh: tuple[float, ...] | None = None,
     min_kmh: float = 20.0,
@@ -140,117 +290,38 @@ def mpc(
     Example:
         >>> simulate("hegyi2005", model="metanet", controller="mpc:max_queue_veh=100")  # doctest: +SKIP
     """
-    if speeds_kmh is not None:
-        check(
-            len(speeds_kmh) > 0 and all(is_number(s) and s > 0 for s in speeds_kmh),
-            "mpc",
-            "speeds_kmh",
-            speeds_kmh,
-            "give positive limits in km/h, e.g. speeds_kmh=30/45/60",
-        )
-        min_kmh, max_kmh = float(min(speeds_kmh)), float(max(speeds_kmh))
-    check(is_number(min_kmh) and min_kmh > 0, "mpc", "min_kmh", min_kmh, "must be > 0 km/h")
-    check(is_number(max_kmh) and max_kmh >= min_kmh, "mpc", "max_kmh", max_kmh, f"must be ≥ min_kmh={min_kmh:g}")
-    check(isinstance(horizon, int) and horizon >= 1, "mpc", "horizon", horizon, "must be a whole number ≥ 1")
-    control_horizon = min(4, horizon) if control_horizon is None else control_horizon
-    ok = isinstance(control_horizon, int) and 1 <= control_horizon <= horizon
-    check(ok, "mpc", "control_horizon", control_horizon, f"must be in 1 … horizon={horizon}")
-    check(isinstance(iterations, int) and iterations >= 0, "mpc", "iterations", iterations, "must be ≥ 0")
-    check(is_number(learning_rate) and learning_rate > 0, "mpc", "learning_rate", learning_rate, "must be > 0")
-    for key, value in (("speed_weight", speed_weight), ("rate_weight", rate_weight)):
-        check(is_number(value) and value >= 0, "mpc", key, value, "must be ≥ 0")
-    check(is_number(min_rate) and 0 <= min_rate <= 1, "mpc", "min_rate", min_rate, "must be in [0, 1]")
-    if max_queue_veh is not None:
-        check(is_number(max_queue_veh) and max_queue_veh >= 0, "mpc", "max_queue_veh", max_queue_veh, "must be ≥ 0 veh")
-    check(is_number(queue_weight) and queue_weight >= 0, "mpc", "queue_weight", queue_weight, "must be ≥ 0")
-    ok = all(is_number(x) and 0 <= x <= 1 for x in starts)
-    check(ok, "mpc", "starts", starts, "give shares of the ranges in [0, 1], e.g. starts=0.3/0.7")
-
-    if model is not None:
-        get_model(model)  # an unknown name fails here, naming the registered models
-    span = max_kmh - min_kmh
-    lowest_rate = min_rate if meter_ramps else 1.0
-    opt = optax.adam(learning_rate)
-
-    def controls(x, r):
-        """Per-interval limits (Np, G) and rates (Np, R) from plans (Nc, ·), held after Nc."""
-        held = jnp.minimum(jnp.arange(horizon), control_horizon - 1)
-        return min_kmh + span * x[held], lowest_rate + (1.0 - lowest_rate) * r[held]
-
-    def predictor_for(net: Network) -> Model:
-        predictor = get_model(model or ("ctm" if net.model_params is None else "metanet"))
-        if (net.model_params is None) != (predictor.name == "ctm"):  # only CTM networks carry none
-            raise ConfigError(
-                f"mpc predicts with {predictor.name!r} but the network is another model's; use mpc:model=NAME"
-            )
-        return predictor
-
-    def cost(predictor: Model, net: Network, state, demand_vph, key, x, r, prev_x, prev_r):
-        """Predicted J of plans x (Nc, G), r (Nc, R) from ``state`` (Hegyi 2005, eq. 20)."""
-        forecast, knots = hold_forecast(demand_vph)
-        limits, rates = controls(x, r)
-        no_cycle = jnp.zeros(net.topo.n_signals, jnp.float32)
-
-        def interval(carry, k):
-            state, acc = carry
-            control = Control(limits[k], rates[k], no_cycle, no_cycle)
-            total = horizon * net.sim.steps_per_interval
-            state, acc, _, _ = run_interval(predictor, net, forecast, knots, key, state, acc, control, k, total)
-            over = jnp.maximum(ramp_storage(net, state) - (max_queue_veh or 0.0), 0.0)
-            return (state, acc), jnp.sum(over**2)
-
-        (_, acc), excess = jax.lax.scan(interval, (state, metrics.Accumulators.zeros()), jnp.arange(horizon))
-        dv = jnp.diff(jnp.concatenate([prev_x[None], x]), axis=0) * (span / max_kmh)
-        dr = jnp.diff(jnp.concatenate([prev_r[None], r]), axis=0) * (1.0 - lowest_rate)
-        j = acc.vht + acc.latent_vh + speed_weight * jnp.sum(dv**2) + rate_weight * jnp.sum(dr**2)
-        return j if max_queue_veh is None else j + queue_weight * jnp.sum(excess)
-
-    def init(net: Network) -> MPCState:
-        g, r = net.topo.n_groups, net.topo.n_signals
-        return MPCState(
-            plan=jnp.ones((control_horizon, g), jnp.float32),
-            rate_plan=jnp.ones((control_horizon, r), jnp.float32),
-            applied=jnp.ones(g, jnp.float32),
-            applied_rate=jnp.ones(r, jnp.float32),
-        )
-
-    def act(net: Network, obs, cstate: MPCState, key):
-        predictor = predictor_for(net)
-        state = observed_state(predictor, net, obs)
-
-        def predicted(plans):
-            return cost(predictor, net, state, obs.demand_vph, key, *plans, cstate.applied, cstate.applied_rate)
-
-        def optimise(plans):  # projected Adam on the relaxed plans (shares of their ranges)
-            def descend(carry, _):
-                plans, opt_state = carry
-                updates, opt_state = opt.update(jax.grad(predicted)(plans), opt_state, plans)
-                plans = jax.tree.map(lambda p: jnp.clip(p, 0.0, 1.0), optax.apply_updates(plans, updates))
-                return (plans, opt_state), None
-
-            (plans, _), _ = jax.lax.scan(descend, (plans, opt.init(plans)), None, length=iterations)
-            return (project(min_kmh + span * plans[0], speeds_kmh) - min_kmh) / max(span, 1e-9), plans[1]
-
-        # Starts: the last plan one interval on, and uniform plans. (At the top of the range a
-        # limit above the free speed, or an open ramp signal, has zero gradient: min() kinks.)
-        shift = lambda p: jnp.concatenate([p[1:], p[-1:]])  # noqa: E731
-        warm = (shift(cstate.plan), shift(cstate.rate_plan))
-        initial = jax.tree.map(lambda p: jnp.stack([p, *(jnp.full_like(p, x) for x in starts)]), warm)
-        optimised = jax.vmap(optimise)(initial)
-        free = jax.tree.map(lambda p: jnp.ones_like(p[:1]), optimised)  # top limit, open ramps
-        candidates = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), optimised, free)
-        best = jnp.argmin(jax.vmap(predicted)(candidates))
-        x, r = jax.tree.map(lambda c: c[best], candidates)
-        rate = lowest_rate + (1.0 - lowest_rate) * r[0]
-        control = Control(
-            speed_limit_kmh=min_kmh + span * x[0],
-            ramp_green=rate,
-            ramp_cycle_s=jnp.zeros_like(rate),
-            ramp_offset_s=jnp.zeros_like(rate),
-        )
-        return control, MPCState(plan=x, rate_plan=r, applied=x[0], applied_rate=r[0])
-
-    return Controller(name="mpc", init=init, act=act)
+    cfg = MPCConfig(
+        speeds_kmh=speeds_kmh,
+        min_kmh=min_kmh,
+        max_kmh=max_kmh,
+        horizon=horizon,
+        control_horizon=control_horizon,
+        iterations=iterations,
+        learning_rate=learning_rate,
+        speed_weight=speed_weight,
+        rate_weight=rate_weight,
+        meter_ramps=meter_ramps,
+        min_rate=min_rate,
+        starts=starts,
+        max_queue_veh=max_queue_veh,
+        queue_weight=queue_weight,
+        model=model,
+    )
+    return Controller(name="mpc", init=functools.partial(init_plan, cfg), act=functools.partial(act, cfg))
 
 
-__all__ = ["MPCState", "hold_forecast", "mpc", "observed_state", "project", "ramp_storage"]
+__all__ = [
+    "MPCConfig",
+    "MPCState",
+    "act",
+    "hold_forecast",
+    "init_plan",
+    "mpc",
+    "observed_state",
+    "optimise",
+    "plan_controls",
+    "predicted_cost",
+    "predictor_for",
+    "project",
+    "ramp_storage",
+]

@@ -10,7 +10,8 @@ import functools
 import operator
 
 import jax.numpy as jnp
-import numpy as np
+
+from trafficjax.batching import trailing
 
 
 def _slots(x) -> list:
@@ -49,9 +50,7 @@ def priority_merge(demand, priority, supply):
 
 def diverge_supply(supply_out, turning, mask):
     """Largest total flow the outputs admit under FIFO: min_m S_m / β_m (Daganzo 1995)."""
-    batch_axes = (1,) * (jnp.ndim(supply_out) - jnp.ndim(mask))
-    reshape = np.reshape if isinstance(mask, np.ndarray) else jnp.reshape  # a static mask stays constant
-    ok = reshape(mask, np.shape(mask) + batch_axes) & (turning > 0)
+    ok = trailing(mask, jnp.ndim(supply_out) - jnp.ndim(mask)) & (turning > 0)  # a static mask stays constant
     bound = jnp.where(ok, supply_out / jnp.where(ok, turning, 1.0), jnp.inf)
     return functools.reduce(jnp.minimum, _slots(bound))
 

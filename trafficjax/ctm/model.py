@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from trafficjax.batching import trailing
 from trafficjax.ctm import fd, junction
 from trafficjax.model import Model, StepFlows, StepInputs
 from trafficjax.network import Network, Topology
@@ -40,14 +41,7 @@ def init_state(net: Network) -> CTMState:
 
 def density(net: Network, vehicles: jax.Array) -> jax.Array:
     """Density (C, *B) in veh/km/lane."""
-    return vehicles / _trailing(net.length_km * net.lanes, jnp.ndim(vehicles) - 1)
-
-
-def _trailing(x, n: int):
-    """``x`` with ``n`` unit axes appended, so (C,) parameters broadcast against (C, *B) arrays.
-    Static numpy masks stay numpy, so they reach XLA as constants."""
-    reshape = np.reshape if isinstance(x, np.ndarray) else jnp.reshape
-    return reshape(x, np.shape(x) + (1,) * n)
+    return vehicles / trailing(net.length_km * net.lanes, jnp.ndim(vehicles) - 1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,12 +115,60 @@ def _boundaries(topo: Topology) -> _Boundaries:
     )
 
 
+@struct.dataclass
+class _Cells:
+    """Per-cell quantities of one step (C, *B) that the junction rules read."""
+
+    send: jax.Array  # demand D, veh/h
+    receive: jax.Array  # supply S, veh/h
+    capacity: jax.Array  # Q under the limit in force, veh/h/lane
+    speed: jax.Array  # free-flow speed under the limit in force, km/h
+    rho: jax.Array  # density, veh/km/lane
+    lanes: jax.Array  # λ (with unit batch axes)
+
+
+def _node_flows(net: Network, bd: _Boundaries, cells: _Cells, green, drop_epsilon):
+    """Flows through every node: (N, K, *B) from each input slot, (N, M, *B) into each output slot.
+
+    Ramp signals cap an approach's demand at g·Q (saturation flow); each output's supply is capped
+    by the capacity drop; the FIFO diverge (Daganzo 1995) bounds the node's total; a minor
+    on-ramp's demand is capped by gap acceptance; the priority merge shares the supply."""
+    topo = net.topo
+    col = functools.partial(trailing, n=cells.send.ndim - 1)
+    node_demand = jnp.where(col(topo.node_in_mask), cells.send[bd.node_in], 0.0)  # (N, K, *B)
+    if bd.gated.any():  # a red signal holds vehicles at the stop line: D ≤ g·Q (saturation flow)
+        capped = jnp.minimum(node_demand, green[bd.signal_of_slot] * (cells.capacity * cells.lanes)[bd.node_in])
+        node_demand = jnp.where(col(bd.gated), capped, node_demand)
+    out_supply = cells.receive[bd.node_out]  # (N, M, *B)
+    if topo.node_drop.any():  # every output discharges at most (1 − ε·σ)·Q_m, σ from the major input
+        dropped = junction.capacity_drop(
+            out_supply,
+            (cells.capacity * cells.lanes)[bd.node_out],
+            cells.rho[bd.major_cell][:, None],
+            (cells.capacity / cells.speed)[bd.major_cell][:, None],
+            drop_epsilon,
+            net.drop_band_vpkmpl,
+        )
+        out_supply = jnp.where(trailing(topo.node_drop, cells.send.ndim), dropped, out_supply)
+    node_supply = junction.diverge_supply(out_supply, col(net.node_turning), topo.node_out_mask)
+    if bd.is_minor.any():
+        major_demand = junction.slot_sum(jnp.where(col(bd.is_major), node_demand, 0.0))
+        major_vph = jnp.minimum(major_demand, node_supply) / cells.lanes[bd.major_cell]
+        cap = junction.gap_acceptance_capacity(
+            major_vph, net.critical_gap_s, net.follow_up_s, net.min_headway_s, topo.gap_model
+        )
+        use = col(bd.is_minor) & (net.gap_enabled > 0)
+        node_demand = jnp.where(use, jnp.minimum(node_demand, cap[:, None]), node_demand)
+    node_flow = junction.priority_merge(node_demand, col(net.node_priority), node_supply)
+    return node_flow, junction.slot_sum(node_flow)[:, None] * col(net.node_turning)
+
+
 def step(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTMState, StepFlows]:
     """Advance one time step of ``net.sim.dt_s`` seconds."""
     topo = net.topo
     bd = _boundaries(topo)
     batch = state.vehicles.shape[1:]
-    col = functools.partial(_trailing, n=len(batch))  # (C,) or (N, K) parameters against batch axes
+    col = functools.partial(trailing, n=len(batch))  # (C,) or (N, K) parameters against batch axes
     dt_h = net.sim.dt_s / 3600.0
     lanes, wave, jam = col(net.lanes), col(net.wave_speed_kmh), col(net.jam_density_vpkmpl)
     if inputs.capacity_factor is not None:  # stochastic CTM: f·Q and f·ρ_J (Sumalee et al. 2011)
@@ -143,33 +185,8 @@ def step(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTMState, S
     inner = jnp.minimum(send[:-1], receive[1:])
 
     # Junctions: ramp signals, FIFO diverge supply, capacity drop, gap acceptance, priority merge.
-    node_demand = jnp.where(col(topo.node_in_mask), send[bd.node_in], 0.0)  # (N, K, *B)
-    if bd.gated.any():  # a red signal holds vehicles at the stop line: D ≤ g·Q (saturation flow)
-        saturation = (capacity * lanes)[bd.node_in]
-        capped = jnp.minimum(node_demand, inputs.green[bd.signal_of_slot] * saturation)
-        node_demand = jnp.where(col(bd.gated), capped, node_demand)
-    out_supply = receive[bd.node_out]  # (N, M, *B)
-    if topo.node_drop.any():  # every output discharges at most (1 − ε·σ)·Q_m, σ from the major input
-        dropped = junction.capacity_drop(
-            out_supply,
-            (capacity * lanes)[bd.node_out],
-            rho[bd.major_cell][:, None],
-            (capacity / speed)[bd.major_cell][:, None],
-            drop_epsilon,
-            net.drop_band_vpkmpl,
-        )
-        out_supply = jnp.where(_trailing(topo.node_drop, len(batch) + 1), dropped, out_supply)
-    node_supply = junction.diverge_supply(out_supply, col(net.node_turning), topo.node_out_mask)
-    if bd.is_minor.any():
-        major_demand = junction.slot_sum(jnp.where(col(bd.is_major), node_demand, 0.0))
-        major_vph = jnp.minimum(major_demand, node_supply) / lanes[bd.major_cell]
-        cap = junction.gap_acceptance_capacity(
-            major_vph, net.critical_gap_s, net.follow_up_s, net.min_headway_s, topo.gap_model
-        )
-        use = col(bd.is_minor) & (net.gap_enabled > 0)
-        node_demand = jnp.where(use, jnp.minimum(node_demand, cap[:, None]), node_demand)
-    node_flow = junction.priority_merge(node_demand, col(net.node_priority), node_supply)
-    out_flow = junction.slot_sum(node_flow)[:, None] * col(net.node_turning)
+    cells = _Cells(send=send, receive=receive, capacity=capacity, speed=speed, rho=rho, lanes=lanes)
+    node_flow, out_flow = _node_flows(net, bd, cells, inputs.green, drop_epsilon)
 
     # Origins (point queues) and destinations.
     origin_send = state.queue_veh / dt_h + inputs.arrivals_veh / dt_h

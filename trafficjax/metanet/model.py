@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
+from trafficjax.batching import columns
 from trafficjax.ctm.fd import effective_speed
 from trafficjax.metanet import equations as eq
 from trafficjax.metanet.build import MetanetParams, build_network
@@ -47,7 +47,7 @@ def _segment_and_origin_flows(net: Network, state: MetanetState, inputs: StepInp
     """Segment outflows q (C, *B) veh/h, target speeds V (C, *B) km/h, origin outflows (O, *B) veh/h."""
     p: MetanetParams = net.model_params
     lay, topo = p.layout, net.topo
-    col = _batch_columns(state)
+    col = columns(state.vehicles)
     lanes, free, critical = col(net.lanes), col(net.free_speed_kmh), col(p.critical_vpkmpl)
     step_h = net.sim.dt_s / 3600.0
     # q = ρ·v·λ, never more than the segment holds; ramp signals and destination capacities cap
@@ -74,26 +74,13 @@ def _segment_and_origin_flows(net: Network, state: MetanetState, inputs: StepInp
     return q, target, jnp.where(col(lay.onramp), ramp_flow, main_flow)
 
 
-def _batch_columns(state: MetanetState):
-    """``col(x)``: a (C,)-led parameter or mask with unit axes for the state's trailing batch axes."""
-    batch_axes = state.vehicles.ndim - 1
-    return lambda x: jnp.reshape(x, np.shape(x) + (1,) * batch_axes)
-
-
-def step(net: Network, state: MetanetState, inputs: StepInputs) -> tuple[MetanetState, StepFlows]:
-    """Advance one METANET step of ``net.sim.dt_s`` seconds (per-segment arrays (C, *B))."""
+def _neighbours(net: Network, state: MetanetState, q, origin_flow, rho):
+    """What each segment exchanges with its neighbours (C, *B): inflow q_in (veh/h), upstream speed
+    v_up (km/h), downstream density ρ_down (veh/km/lane) and the merging flow of the speed equation."""
     p: MetanetParams = net.model_params
     lay, topo = p.layout, net.topo
-    col = _batch_columns(state)
-    step_h = net.sim.dt_s / 3600.0
-    length, lanes, free, critical = col(net.length_km), col(net.lanes), col(net.free_speed_kmh), col(p.critical_vpkmpl)
-    rho = jnp.maximum(state.vehicles / (length * lanes), 0.0)
-    v = state.speed_kmh
-
-    # Speed limits: the compliance-blended limit, followed with non-compliance α (Hegyi 2005).
-    limit = effective_speed(free, jnp.minimum(inputs.speed_limit_kmh, col(net.posted_limit_kmh)), net.compliance)
-    q, target, origin_flow = _segment_and_origin_flows(net, state, inputs, rho, limit)
-
+    col = columns(state.vehicles)
+    v, critical = state.speed_kmh, col(p.critical_vpkmpl)
     # What reaches each segment (Kotsialos 2002): its upstream neighbour's flow, or at a node
     # Q_n = Σ q_in + q_onramp split by the turning rate; plus a mainstream origin's flow.
     up_mask = col(lay.up_mask)
@@ -117,6 +104,24 @@ def step(net: Network, state: MetanetState, inputs: StepInputs) -> tuple[Metanet
     node_rho = eq.downstream_density(down_rho, down_mask)
     rho_down = jnp.where(col(topo.interior), down_rho[:, 0], jnp.where(col(lay.destination_mask), beyond, node_rho))
     merge_q = jnp.where(col(lay.minor_mask), q[lay.minor_cell], 0.0) + ramp_q
+    return inflow, v_up, rho_down, merge_q
+
+
+def step(net: Network, state: MetanetState, inputs: StepInputs) -> tuple[MetanetState, StepFlows]:
+    """Advance one METANET step of ``net.sim.dt_s`` seconds (per-segment arrays (C, *B))."""
+    p: MetanetParams = net.model_params
+    lay, topo = p.layout, net.topo
+    col = columns(state.vehicles)
+    step_h = net.sim.dt_s / 3600.0
+    length, lanes, free, critical = col(net.length_km), col(net.lanes), col(net.free_speed_kmh), col(p.critical_vpkmpl)
+    rho = jnp.maximum(state.vehicles / (length * lanes), 0.0)
+    v = state.speed_kmh
+
+    # Speed limits: the compliance-blended limit, followed with non-compliance α (Hegyi 2005).
+    limit = effective_speed(free, jnp.minimum(inputs.speed_limit_kmh, col(net.posted_limit_kmh)), net.compliance)
+    q, target, origin_flow = _segment_and_origin_flows(net, state, inputs, rho, limit)
+
+    inflow, v_up, rho_down, merge_q = _neighbours(net, state, q, origin_flow, rho)
 
     # Speed update (Messmer & Papageorgiou 1990; merging and lane-drop terms Kotsialos 2002).
     v_next = (
