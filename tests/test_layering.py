@@ -43,7 +43,13 @@ LAYERS = [
     ["trafficjax.env"],  # the RL environment
     ["trafficjax.dqn", "trafficjax.dqn."],  # learning on the environment
     # applications of the engine
-    ["trafficjax.simulate", "trafficjax.gymnasium_env", "trafficjax.calibrate"],
+    [
+        "trafficjax.simulate",
+        "trafficjax.gymnasium_env",
+        "trafficjax.calibrate",
+        "trafficjax.calibrate_measures",
+        "trafficjax.calibrate_scenario",
+    ],
     ["trafficjax.osm", "trafficjax.osm."],
     ["trafficjax"],  # the public API (re-exports)
     # studies built on all of it: experiments, and SUMO runs cross-checked against them
