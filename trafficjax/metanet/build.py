@@ -130,15 +130,18 @@ def _padded(rows: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:
     return index, mask
 
 
-def _layout(spec: ScenarioSpec, m: MetanetSpec, net: Network, source: str) -> MetanetLayout:
-    topo = net.topo
-    n_cells = topo.n_cells
-    node_of_out, node_of_in = {}, {}  # first segment -> (node, slot); last segment -> node
+def _node_slots(topo):
+    """first segment -> (node, output slot) and last segment -> node, for every node link."""
+    node_of_out, node_of_in = {}, {}
     for n, slot in zip(*np.nonzero(topo.node_out_mask), strict=True):
         node_of_out[int(topo.node_out[n, slot])] = (int(n), int(slot))
     for n, k in zip(*np.nonzero(topo.node_in_mask), strict=True):
         node_of_in[int(topo.node_in[n, k])] = int(n)
+    return node_of_out, node_of_in
 
+
+def _onramps(spec: ScenarioSpec, m: MetanetSpec, topo, node_of_in, source: str):
+    """(O,) on-ramp flags, (C,) bypassed segments (the ramps' own links) and node -> ramp origins."""
     origin_ids, link_of = list(topo.origin_ids), {o.id: o.link for o in spec.origins}
     onramp = np.zeros(len(origin_ids), bool)
     for i, oid in enumerate(m.onramps):
@@ -147,13 +150,19 @@ def _layout(spec: ScenarioSpec, m: MetanetSpec, net: Network, source: str) -> Me
         if int(topo.link_cells(link_of[oid])[-1]) not in node_of_in:
             _fail(source, f"metanet.onramps[{i}]", f"origin {oid!r}'s link ends at a destination, not a merge node")
         onramp[origin_ids.index(oid)] = True
-    bypass = np.zeros(n_cells, bool)
+    bypass = np.zeros(topo.n_cells, bool)
     ramps_at = {}  # node -> on-ramp origins joining there
     for o in np.flatnonzero(onramp):
         cells = topo.link_cells(link_of[origin_ids[o]])
         bypass[cells] = True
         ramps_at.setdefault(node_of_in[int(cells[-1])], []).append(int(o))
+    return onramp, bypass, ramps_at
 
+
+def _neighbours(topo, node_of_out, node_of_in, bypass, ramps_at) -> dict:
+    """Per segment: upstream segments, downstream segments, joining on-ramps, the feeding node and
+    the minor input (the layout's neighbour fields)."""
+    n_cells = topo.n_cells
     prev_in_link = np.r_[False, topo.interior[:-1]]
     feed_node, feed_slot = np.zeros(n_cells, np.int32), np.zeros(n_cells, np.int32)
     feed_mask = np.zeros(n_cells, bool)
@@ -181,29 +190,8 @@ def _layout(spec: ScenarioSpec, m: MetanetSpec, net: Network, source: str) -> Me
             down.append([int(x) for x, ok in zip(topo.node_out[n], topo.node_out_mask[n], strict=True) if ok])
         else:  # drains into a destination
             down.append([])
-    up_cells, up_mask = _padded(up)
-    down_cells, down_mask = _padded(down)
-    ramp_origins, ramp_mask = _padded(ramps)
-
-    def per_cell(cells):
-        index, mask = np.zeros(n_cells, np.int32), np.zeros(n_cells, bool)
-        for i, c in cells:
-            index[c], mask[c] = i, True
-        return index, mask
-
-    cell_origin, origin_mask = per_cell((o, c) for o, c in enumerate(topo.origin_cell) if not onramp[o])
-    cell_destination, destination_mask = per_cell(enumerate(topo.destination_cell))
-    cell_signal, signal_mask = per_cell((r, c) for r, c in enumerate(topo.signal_cell) if not bypass[c])
-
-    onramp_signal = np.zeros(len(origin_ids), np.int32)
-    onramp_signal_mask = np.zeros(len(origin_ids), bool)
-    onramp_first_cell = np.array(topo.origin_cell, np.int32)
-    for o in np.flatnonzero(onramp):
-        lid = link_of[origin_ids[o]]
-        onramp_first_cell[o] = topo.node_out[node_of_in[int(topo.link_cells(lid)[-1])], 0]
-        if lid in topo.signal_links:
-            onramp_signal[o], onramp_signal_mask[o] = topo.signal_links.index(lid), True
-    return MetanetLayout(
+    (up_cells, up_mask), (down_cells, down_mask), (ramp_origins, ramp_mask) = map(_padded, (up, down, ramps))
+    return dict(
         up_cells=up_cells,
         up_mask=up_mask,
         prev_in_link=prev_in_link,
@@ -216,6 +204,38 @@ def _layout(spec: ScenarioSpec, m: MetanetSpec, net: Network, source: str) -> Me
         minor_mask=minor_mask,
         ramp_origins=ramp_origins,
         ramp_mask=ramp_mask,
+    )
+
+
+def _per_cell(n_cells: int, cells):
+    """(C,) index and mask arrays from (index, cell) pairs."""
+    index, mask = np.zeros(n_cells, np.int32), np.zeros(n_cells, bool)
+    for i, c in cells:
+        index[c], mask[c] = i, True
+    return index, mask
+
+
+def _layout(spec: ScenarioSpec, m: MetanetSpec, net: Network, source: str) -> MetanetLayout:
+    topo = net.topo
+    n_cells = topo.n_cells
+    node_of_out, node_of_in = _node_slots(topo)
+    onramp, bypass, ramps_at = _onramps(spec, m, topo, node_of_in, source)
+    cell_origin, origin_mask = _per_cell(n_cells, ((o, c) for o, c in enumerate(topo.origin_cell) if not onramp[o]))
+    cell_destination, destination_mask = _per_cell(n_cells, enumerate(topo.destination_cell))
+    signals = ((r, c) for r, c in enumerate(topo.signal_cell) if not bypass[c])
+    cell_signal, signal_mask = _per_cell(n_cells, signals)
+
+    origin_ids, link_of = list(topo.origin_ids), {o.id: o.link for o in spec.origins}
+    onramp_signal = np.zeros(len(origin_ids), np.int32)
+    onramp_signal_mask = np.zeros(len(origin_ids), bool)
+    onramp_first_cell = np.array(topo.origin_cell, np.int32)
+    for o in np.flatnonzero(onramp):
+        lid = link_of[origin_ids[o]]
+        onramp_first_cell[o] = topo.node_out[node_of_in[int(topo.link_cells(lid)[-1])], 0]
+        if lid in topo.signal_links:
+            onramp_signal[o], onramp_signal_mask[o] = topo.signal_links.index(lid), True
+    return MetanetLayout(
+        **_neighbours(topo, node_of_out, node_of_in, bypass, ramps_at),
         cell_origin=cell_origin,
         origin_mask=origin_mask,
         cell_destination=cell_destination,
