@@ -196,7 +196,17 @@ def test_a_second_writer_is_refused_and_a_dead_writers_lock_is_taken_over(tmp_pa
 
 
 def _train(out: Path, *args: str) -> subprocess.Popen:
-    command = [sys.executable, "-m", "trafficjax.cli", "train", str(out.parent / "road.yaml"), "--envs", "1"]
+    command = [
+        sys.executable,
+        "-m",
+        "trafficjax.cli",
+        "train",
+        str(out.parent / "road.yaml"),
+        "--recipe",
+        "study",
+        "--envs",
+        "1",
+    ]
     env = {
         **os.environ,
         "PYTHONPATH": str(ROOT),

@@ -96,3 +96,45 @@ def test_plot_title_names_the_seed(tmp_path, monkeypatch):
     argv = ["simulate", "merge_2to1", "--seeds", "1", "--seed", "7", "--horizon", "120", "--plot", str(tmp_path / "p")]
     assert main(argv) == 0
     assert "seed 7" in titles[0] and "seed 0" not in titles[0]
+
+
+@pytest.mark.parametrize(
+    ("flags", "expected"),
+    [
+        ([], {"algorithm": "pqn", "value_decomposition": True, "num_envs": 1024, "episodes": 30, "exit_weight": 1.0}),
+        (["--recipe", "study"], {"algorithm": "dqn", "value_decomposition": False, "num_envs": 64, "exit_weight": 0.0}),
+        (
+            ["--recipe", "study", "--vdn", "--envs", "8"],
+            {"algorithm": "dqn", "value_decomposition": True, "num_envs": 8},
+        ),
+        (["--no-vdn", "--reward", "study"], {"algorithm": "pqn", "value_decomposition": False, "exit_weight": 0.0}),
+    ],
+)
+def test_train_recipes_and_flags_that_override_them(flags, expected, monkeypatch, tmp_path):
+    import trafficjax.dqn.run
+    from trafficjax.commands.train import RECIPE_NAMES
+    from trafficjax.dqn.config import RECIPES
+
+    assert set(RECIPE_NAMES) == set(RECIPES)
+    seen = {}
+
+    def fake_train(config, out, **_):
+        seen["config"] = config
+        return {"history": [{"episode_return": 0.0}]}
+
+    monkeypatch.setattr(trafficjax.dqn.run, "train_regime", fake_train)
+    assert main(["train", "merge_2to1", "--out", str(tmp_path / "run"), *flags]) == 0
+    config = seen["config"]
+    for name, value in expected.items():
+        actual = config.env.exit_weight if name == "exit_weight" else getattr(config, name)
+        assert actual == value, name
+    assert config.layer_norm == (config.algorithm == "pqn")
+
+
+def test_sweep_trials_pass_train_flags_both_ways():
+    from trafficjax.sweep.jobs import command_argv
+
+    on = command_argv("train", {"scenario": "mainz_a60", "vdn": True, "recipe": "study"})
+    off = command_argv("train", {"scenario": "mainz_a60", "vdn": False})
+    assert "--vdn" in on and "--no-vdn" not in on and on[on.index("--recipe") :][:2] == ["--recipe", "study"]
+    assert "--no-vdn" in off

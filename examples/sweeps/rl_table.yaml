@@ -8,6 +8,7 @@ job: train
 args:                      # options of `trafficjax train`
   scenario: mainz_a60
   regime: src
+  recipe: study            # each case sets the learner and reward it differs in
   envs: 128
   episodes: 30
 evaluate:                  # options of `trafficjax evaluate`

@@ -1,8 +1,16 @@
-"""``trafficjax train SCENARIO --regime src|src-tl``: train a DQN speed-limit policy."""
+"""``trafficjax train SCENARIO --regime src|src-tl [--recipe default|study]``: train a speed-limit policy.
+
+A recipe fixes the learner, reward, environments and episodes (``trafficjax.dqn.config.RECIPES``);
+each flag given overrides its recipe's value.
+"""
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
+
+# trafficjax.dqn.config.RECIPES, named here so that building the parser imports no JAX code
+RECIPE_NAMES = ("default", "study")
 
 
 def add_parser(sub):
@@ -11,24 +19,34 @@ def add_parser(sub):
     p.add_argument("--regime", default="src", choices=["src", "src-tl"])
     p.add_argument("--model", default="ctm", help="traffic model (default: ctm)")
     p.add_argument(
-        "--reward",
-        default="study",
-        choices=["study", "throughput"],
-        help="the study's per-segment reward, or with the network exit flow added (docs/rl.md)",
+        "--recipe",
+        default="default",
+        choices=RECIPE_NAMES,
+        help="default: the best we know (PQN + VDN + throughput reward, 1,024 envs x 30 episodes); "
+        "study: the study's DQN and reward (64 envs x 40 episodes)",
     )
-    p.add_argument("--envs", type=int, default=64, help="parallel environments (default: 64)")
-    p.add_argument("--episodes", type=int, default=40, help="training episodes (default: 40)")
+    p.add_argument(
+        "--reward",
+        default=None,
+        choices=["study", "throughput"],
+        help="the study's per-segment reward, or with the network exit flow added (docs/rl.md); default: the recipe's",
+    )
+    p.add_argument("--envs", type=int, default=None, help="parallel environments (default: the recipe's)")
+    p.add_argument("--episodes", type=int, default=None, help="training episodes (default: the recipe's)")
     p.add_argument("--updates", type=int, default=1, help="gradient steps per parallel step (default: 1)")
     p.add_argument(
         "--vdn",
-        action="store_true",
-        help="train the sum of the segment heads on the summed reward (value decomposition) instead of each head alone",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="train the sum of the segment heads on the summed reward (value decomposition) instead of each head "
+        "alone; default: the recipe's",
     )
     p.add_argument(
         "--algorithm",
-        default="dqn",
+        default=None,
         choices=["dqn", "pqn"],
-        help="the study's DQN, or PQN (λ-returns, no replay or target network, LayerNorm; docs/rl.md)",
+        help="the study's DQN, or PQN (λ-returns, no replay or target network, LayerNorm; docs/rl.md); "
+        "default: the recipe's",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="output directory (default: runs/<scenario>-<regime>)")
@@ -39,20 +57,24 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from trafficjax.dqn.config import regime_config
+    from trafficjax.dqn.config import RECIPES, regime_config
     from trafficjax.dqn.run import train_regime
 
+    given = {
+        "algorithm": args.algorithm,
+        "reward": args.reward,
+        "value_decomposition": args.vdn,
+        "num_envs": args.envs,
+        "episodes": args.episodes,
+    }
+    recipe = {**RECIPES[args.recipe], **{k: v for k, v in given.items() if v is not None}}
     config = regime_config(
         args.regime,
         scenario=args.scenario,
         model=args.model,
-        reward=args.reward,
-        num_envs=args.envs,
-        episodes=args.episodes,
         updates_per_step=args.updates,
-        value_decomposition=args.vdn,
-        algorithm=args.algorithm,
-        layer_norm=args.algorithm == "pqn",
+        layer_norm=recipe["algorithm"] == "pqn",
+        **recipe,
     )
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-{args.regime}"
     result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume, force=args.force)

@@ -1,7 +1,7 @@
 """Deep Q-learning over super-segment states (Flax + Optax), trained as one jitted program."""
 
 from trafficjax.dqn.buffer import ReplayBuffer, Transitions
-from trafficjax.dqn.config import REGIMES, REWARDS, DQNConfig, regime_config
+from trafficjax.dqn.config import RECIPES, REGIMES, REWARDS, DQNConfig, regime_config
 from trafficjax.dqn.make import make_train
 from trafficjax.dqn.network import QNetwork
 from trafficjax.dqn.train import (
@@ -16,6 +16,7 @@ from trafficjax.dqn.train import (
 )
 
 __all__ = [
+    "RECIPES",
     "REGIMES",
     "REWARDS",
     "DQNConfig",

@@ -92,6 +92,21 @@ REGIMES = {
 REWARDS = {"study": {}, "throughput": {"exit_weight": 1.0}}
 
 
+# Training recipes: every ``trafficjax train`` option a recipe fixes, before the user's flags.
+# ``default``: the best we know on mainz_a60 (PQN + value decomposition + the throughput reward,
+# 1,024 environments × 30 episodes; docs/rl.md). ``study``: the study's DQN and reward exactly.
+RECIPES = {
+    "default": {
+        "algorithm": "pqn",
+        "reward": "throughput",
+        "value_decomposition": True,
+        "num_envs": 1024,
+        "episodes": 30,
+    },
+    "study": {"algorithm": "dqn", "reward": "study", "value_decomposition": False, "num_envs": 64, "episodes": 40},
+}
+
+
 def regime_config(
     regime: str, scenario: str = "mainz_a60", model: str = "ctm", reward: str = "study", **overrides
 ) -> DQNConfig:

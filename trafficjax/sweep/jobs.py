@@ -91,6 +91,8 @@ def command_argv(command: str, args: dict[str, Any]) -> list[str]:
         action = options[name]
         if not action.option_strings:
             argv.append(str(value))
+        elif isinstance(action, argparse.BooleanOptionalAction):  # --flag / --no-flag
+            argv.append(action.option_strings[0 if value else 1])
         elif action.nargs == 0:
             argv += [action.option_strings[-1]] if value else []
         elif value is not None:
