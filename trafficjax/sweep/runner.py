@@ -120,15 +120,16 @@ def start_ray(ray, address: str | None, spec_cpus: int) -> None:
 
 
 def _check_out(sweep: Sweep, out: Path, resume: bool) -> None:
+    """``out`` holds this sweep (``--resume``) or none yet; the sweep file is saved there first."""
     saved = out / SPEC_FILE
     spec = sweep.spec.model_dump(mode="json")
     if resume:
-        if not (out / TUNE_DIR).is_dir() or not saved.is_file():
+        if not saved.is_file():
             raise SweepError(f"--resume: {out} holds no sweep to continue", source=sweep.source)
         if read_json(saved) != spec:
             raise SweepError(f"--resume: the file differs from the sweep in {out}; resume with the same file")
         return
-    if (out / TUNE_DIR).exists():
+    if saved.exists() or (out / TUNE_DIR).exists():
         raise SweepError(f"{out} already holds a sweep: add --resume to continue it, or give a new --out")
     write_json(saved, spec)
 
@@ -149,9 +150,9 @@ def run_sweep(sweep: Sweep, out: str | Path, *, address: str | None = None, resu
         trainable = tune.with_resources(
             tune.with_parameters(run_trial, sweep=sweep, out=str(out)), {"cpu": sweep.spec.trial.cpus}
         )
-        if resume:
+        if resume and tune.Tuner.can_restore(str(out / TUNE_DIR)):
             tuner = tune.Tuner.restore(str(out / TUNE_DIR), trainable, resume_errored=True)
-        else:
+        else:  # also a --resume whose driver died before Tune saved its state: trials with records report them
             tuner = tune.Tuner(
                 trainable,
                 param_space={"index": tune.grid_search(list(range(len(sweep.trials()))))},
