@@ -74,7 +74,10 @@ def run(args) -> int:
     rho, q = record.fd_points(args.effective_length_m)
     observed = q if args.target == "flow" else np.where(rho > 0, q / np.maximum(rho, 1e-9), np.nan)
     keep = np.isfinite(observed)
-    fits = fd.fit_all(rho[keep], observed[keep], target=args.target, families=families)
+    try:
+        fits = fd.fit_all(rho[keep], observed[keep], target=args.target, families=families)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None  # name the data that cannot be fitted
     print(f"{source}: {keep.sum()} points ({record.time_s.size - keep.sum()} rows without a usable point dropped)")
     print(fd.fit_table(fits))
     if args.write_csv:
