@@ -15,6 +15,10 @@ import pytest
 # In-process CLI tests must not write compiled programs into the user's cache directory
 # (tests/test_compile_cache.py runs the CLI with its own directory in subprocesses).
 os.environ.setdefault("TRAFFICJAX_NO_COMPILE_CACHE", "1")
+# One JAX CPU device in every test process, whichever test touches JAX first: the in-process CLI
+# tests call use_cpu_cores(), which would otherwise give the rest of that worker one device per core
+# (tests that need several devices start a subprocess with their own XLA_FLAGS).
+jax.devices()
 
 FREE_KMH, CAPACITY_VPHPL, JAM_VPKMPL = 100.0, 1800.0, 150.0
 
