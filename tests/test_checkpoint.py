@@ -259,3 +259,25 @@ def test_sigint_saves_and_kill_9_loses_nothing_on_resume(tmp_path):
     assert [h["episode"] for h in history] == list(range(saved + 1))
     assert history[0]["loss"] is None  # undefined before learning starts: null, not a bare NaN
     assert not [p.name for p in out.iterdir() if p.name.startswith(".") and p.name != rundir.LOCK_FILE]
+
+
+def test_signal_deferral_installs_in_the_main_thread_only():
+    import threading
+
+    from trafficjax.dqn.run import deferred_signals
+
+    before = signal.getsignal(signal.SIGINT)
+    with deferred_signals() as stop:
+        assert signal.getsignal(signal.SIGINT) is not before  # the main thread defers SIGINT
+        assert stop == {"signal": None}
+    assert signal.getsignal(signal.SIGINT) is before
+    seen = []
+
+    def in_worker():
+        with deferred_signals() as stop:  # signal.signal would raise ValueError here
+            seen.append((stop, signal.getsignal(signal.SIGINT)))
+
+    worker = threading.Thread(target=in_worker)
+    worker.start()
+    worker.join()
+    assert seen == [({"signal": None}, before)]

@@ -182,6 +182,36 @@ def test_resume_after_killed_driver_keeps_finished_trials(smoke_run, tmp_path):
     assert _table(out) == _table(smoke_run[0])
 
 
+def _writer_of(path: Path) -> int | None:
+    """The process whose standard output is ``path`` (a trial's worker writes its log there)."""
+    for fd1 in Path("/proc").glob("[0-9]*/fd/1"):
+        with contextlib.suppress(OSError):
+            if os.readlink(fd1) == str(path):
+                return int(fd1.parts[2])
+    return None
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd/1").exists(), reason="finds the trial's worker through /proc")
+def test_a_crashed_trial_is_rerun(smoke_run, tmp_path):
+    data = yaml.safe_load(SMOKE.read_text())
+    data["trial"].update(max_concurrent=1, retries=1)
+    sweep_file, out = tmp_path / "retry.yaml", tmp_path / "out"
+    sweep_file.write_text(yaml.safe_dump(data))
+    driver = _sweep_cli(str(sweep_file), "--out", str(out))
+    log = out / "t001-controller=fixed-speed_60" / "log.txt"
+    deadline, worker = time.monotonic() + 240, None
+    while worker is None and driver.poll() is None and time.monotonic() < deadline:
+        worker = _writer_of(log) if log.is_file() else None
+        time.sleep(0.02)
+    assert worker is not None, "the second trial never started"
+    os.kill(worker, signal.SIGKILL)  # the trial's process dies mid-run, as on a crash or an OOM kill
+    output, _ = driver.communicate(timeout=300)
+    assert driver.returncode == 0, output
+    record = json.loads((log.parent / "measures.json").read_text())
+    assert record["pid"] != worker  # rerun in a new process
+    assert _table(out) == _table(smoke_run[0])
+
+
 # --- one batch across processes (jax.distributed, no Ray) --------------------------------------
 
 

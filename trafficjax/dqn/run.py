@@ -12,6 +12,7 @@ import contextlib
 import dataclasses
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -27,8 +28,15 @@ from trafficjax.fileio import write_json
 @contextlib.contextmanager
 def deferred_signals(signals=(signal.SIGINT, signal.SIGTERM)):
     """Within the block, the first SIGINT/SIGTERM only sets ``stop["signal"]`` (the loop checks it
-    between episodes); a second one aborts at once (KeyboardInterrupt). Yields ``stop``."""
+    between episodes); a second one aborts at once (KeyboardInterrupt). Yields ``stop``.
+
+    Python delivers signals to the main thread only, so elsewhere (training from a worker
+    thread, e.g. a notebook's or a scheduler's) nothing is installed and the signals keep
+    their usual effect."""
     stop: dict = {"signal": None}
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
 
     def handler(signum, _frame):
         if stop["signal"] is not None:
