@@ -63,6 +63,16 @@ def test_bad_sweep_files_get_named_errors(path, value, fragment):
     assert fragment in str(err.value)
 
 
+def test_a_scenario_field_that_changes_nothing_is_refused():
+    data = copy.deepcopy(BASE)
+    data["args"]["scenario.link_defaults.free_speed_kmh"] = 80  # shadowed: the link sets its own speed
+    data["search"]["grid"] = {"scenario.links.road.free_speed_kmh": [90, 105]}
+    with pytest.raises(SweepError, match=r"scenario.link_defaults.free_speed_kmh: changes nothing that single_segment"):
+        parse_sweep(data, "bad.yaml")
+    data["args"]["scenario.link_defaults.free_speed_kmh"] = 100  # the file's own value: no edit, no error
+    parse_sweep(data, "ok.yaml")
+
+
 def test_cli_reports_a_bad_sweep_file_in_one_line(tmp_path, capsys):
     from trafficjax.cli import main
 

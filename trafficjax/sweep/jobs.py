@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import functools
 import importlib
 import os
@@ -18,9 +19,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-from trafficjax.errors import ConfigError
+from trafficjax.errors import ConfigError, ScenarioError
 
 JOBS = ("simulate", "train", "compare")
 # Options a sweep file cannot set: the sweep sets the trial's outputs (and train's resume/force on a
@@ -128,6 +130,44 @@ def _step(node, step: str, dotted: str):
     raise ConfigError(f"{dotted}: the scenario has no {step!r} there")
 
 
+def _model_inputs(scenario) -> list:
+    """What a run of ``scenario`` reads: its cell network (arrays, topology, settings) and every
+    demand pattern."""
+    import jax
+
+    net = scenario.network
+    leaves = jax.tree_util.tree_leaves((net, [scenario.demand(p) for p in scenario.demand_patterns]))
+    topology = [getattr(net.topo, f.name) for f in dataclasses.fields(net.topo)]  # Topology compares by identity
+    return [net.sim, *topology, *(np.asarray(x) for x in leaves)]
+
+
+def _refuse_inert(data: dict, overrides: dict[str, Any], scenario, source: str) -> None:
+    """A ``scenario.*`` field that edits the file but not what the model runs (e.g. a
+    ``link_defaults`` value that every link sets itself) is refused: every trial would be equal."""
+    from trafficjax.scenario.load import parse_scenario
+
+    applied = _model_inputs(scenario)
+    for name in overrides:
+        others = {k: v for k, v in overrides.items() if k != name}
+        without = patch_scenario(data, others)
+        if without == patch_scenario(data, overrides):
+            continue  # the file already holds this value
+        try:
+            before = _model_inputs(parse_scenario(without, source))
+        except ScenarioError:
+            continue  # the others alone are no valid scenario, so this field does matter
+        same = len(before) == len(applied) and all(_equal(a, b) for a, b in zip(before, applied, strict=True))
+        if same:
+            raise ConfigError(
+                f"{name}: changes nothing that {source} runs (another field takes precedence there, "
+                "e.g. each link's own value over link_defaults); set the field that applies"
+            )
+
+
+def _equal(a, b) -> bool:
+    return np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+
+
 def scenario_args(args: dict[str, Any], folder: Path | None) -> dict[str, Any]:
     """``args`` with its ``scenario.*`` fields applied: the patched scenario is validated and, with
     a ``folder``, written there as ``scenario.yaml``, which the command then runs."""
@@ -140,8 +180,10 @@ def scenario_args(args: dict[str, Any], folder: Path | None) -> dict[str, Any]:
     if "scenario" not in rest:
         raise ConfigError("scenario.* fields need a scenario to patch: set args.scenario")
     data, source = read_scenario_data(rest["scenario"])
-    data = patch_scenario(data, overrides)
-    parse_scenario(data, f"{source} with {overrides}")
+    patched = patch_scenario(data, overrides)
+    scenario = parse_scenario(patched, f"{source} with {overrides}")
+    _refuse_inert(data, overrides, scenario, source)
+    data = patched
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "scenario.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
