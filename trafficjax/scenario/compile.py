@@ -1,4 +1,4 @@
-"""Compile a validated ``ScenarioSpec`` into a ``Network`` of cells and ``Demand`` arrays.
+"""Compile a validated ``ScenarioSpec`` into a ``Network`` of cells (its demand: ``scenario.demand``).
 
 Checks that need the whole network live here: references, one upstream/downstream node per
 link, origins on source links, destinations on sink links, cycles, the CFL condition
@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from trafficjax.errors import ScenarioError
-from trafficjax.network import Demand, Network, SimSettings, Topology
+from trafficjax.network import Network, SimSettings, Topology
 from trafficjax.scenario.spec import LinkSpec, ScenarioSpec
 
 
@@ -267,63 +267,22 @@ def compile_network(
     overrides = {k: v for k, v in (("cell_length_m", cell_length_m), ("time_step_s", time_step_s)) if v is not None}
     if overrides:
         spec = spec.model_copy(update={"simulation": spec.simulation.model_copy(update=overrides)})
-    upstream, downstream = _check_topology(spec, source)
+    _, downstream = _check_topology(spec, source)
     _check_time(spec, source)
+    _check_signals(spec, downstream, source)
     counts = cells_per_link(spec, source)
-    links = {lk.id: lk for lk in spec.links}
     order = _topological_links(spec, downstream)
-    cell_start, start = {}, 0
-    for lid in order:
-        cell_start[lid] = start
-        start += counts[lid]
-    n_cells = start
+    starts = np.cumsum([0] + [counts[lid] for lid in order])
+    cell_start = {lid: int(starts[i]) for i, lid in enumerate(order)}
     last = {lid: cell_start[lid] + counts[lid] - 1 for lid in order}
+    nodes, priority, turning = _node_arrays(spec, cell_start, last, int(starts[-1]))
+    topo = _topology(spec, source, order, counts, downstream, cell_start, last, nodes)
+    return _parameters(spec, order, counts, priority, turning, topo)
 
-    def per_cell(fn):
-        return np.concatenate([np.full(counts[lid], fn(links[lid]), dtype=np.float64) for lid in order])
 
-    cell_link = np.concatenate([np.full(counts[lid], i, dtype=np.int32) for i, lid in enumerate(order)])
-    interior = np.zeros(n_cells, dtype=bool)
-    for lid in order:
-        interior[cell_start[lid] : last[lid]] = True
-
-    nodes = spec.nodes
-    k_in = max([len(n.from_) for n in nodes], default=1)
-    m_out = max([len(n.to) for n in nodes], default=1)
-    n_nodes = max(len(nodes), 1)
-    node_in = np.zeros((n_nodes, k_in), np.int32)
-    node_in_mask = np.zeros((n_nodes, k_in), bool)
-    node_out = np.zeros((n_nodes, m_out), np.int32)
-    node_out_mask = np.zeros((n_nodes, m_out), bool)
-    node_priority = np.zeros((n_nodes, k_in))
-    node_turning = np.zeros((n_nodes, m_out))
-    node_major = np.zeros(n_nodes, np.int32)
-    node_minor = np.full(n_nodes, -1, np.int32)
-    node_drop = np.zeros(n_nodes, bool)
-    upstream_cell = np.arange(n_cells, dtype=np.int32) - 1
-
-    def link_capacity(lk):
-        return lk.lanes * lk.capacity_vphpl
-
-    for n, node in enumerate(nodes):
-        for k, lid in enumerate(node.from_):
-            node_in[n, k], node_in_mask[n, k] = last[lid], True
-        for m, lid in enumerate(node.to):
-            node_out[n, m], node_out_mask[n, m] = cell_start[lid], True
-        caps = [link_capacity(links[lid]) for lid in node.from_]
-        node_priority[n, : len(caps)] = node.priorities or [c / sum(caps) for c in caps]
-        node_turning[n, : len(node.to)] = node.turning or [1.0]
-        major = _major_input(node)
-        node_major[n] = node.from_.index(major)
-        if node.minor is not None:
-            node_minor[n] = node.from_.index(node.minor)
-        capacity_out = sum(link_capacity(links[lid]) for lid in node.to)
-        node_drop[n] = len(node.from_) > 1 or capacity_out < sum(caps) - 1e-9
-        for lid in node.to:
-            upstream_cell[cell_start[lid]] = last[major]
-    for o in spec.origins:
-        upstream_cell[cell_start[o.link]] = -1
-
+def _check_signals(spec: ScenarioSpec, downstream: dict, source: str):
+    """Every ramp signal names a link that ends at a node."""
+    links = {lk.id for lk in spec.links}
     for i, lid in enumerate(spec.signals):
         if lid not in links:
             _fail(source, f"signals[{i}]", f"unknown link {lid!r}")
@@ -334,24 +293,67 @@ def compile_network(
                 f"link {lid!r} ends at a destination; a ramp signal sits where a link meets a node",
             )
 
-    chains = _chains(spec, downstream)
-    length_of = {lid: links[lid].length_m for lid in links}
-    group_ids, cell_group = _super_segments(spec, source, chains, cell_start, counts, length_of)
-    main = chains[0]
-    mainline = np.concatenate([np.arange(cell_start[lid], cell_start[lid] + counts[lid]) for lid in main])
 
-    topo = Topology(
+def _node_arrays(spec: ScenarioSpec, cell_start: dict, last: dict, n_cells: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Per-node slot arrays (input/output cells and masks, major/minor slot, capacity-drop flag),
+    each cell's upstream cell, and the merge priorities and turning fractions (N, K) / (N, M)."""
+    links = {lk.id: lk for lk in spec.links}
+    nodes = spec.nodes
+    k_in = max([len(n.from_) for n in nodes], default=1)
+    m_out = max([len(n.to) for n in nodes], default=1)
+    n_nodes = max(len(nodes), 1)
+    a = {
+        "node_in": np.zeros((n_nodes, k_in), np.int32),
+        "node_in_mask": np.zeros((n_nodes, k_in), bool),
+        "node_out": np.zeros((n_nodes, m_out), np.int32),
+        "node_out_mask": np.zeros((n_nodes, m_out), bool),
+        "node_major": np.zeros(n_nodes, np.int32),
+        "node_minor": np.full(n_nodes, -1, np.int32),
+        "node_drop": np.zeros(n_nodes, bool),
+        "upstream_cell": np.arange(n_cells, dtype=np.int32) - 1,
+    }
+    priority, turning = np.zeros((n_nodes, k_in)), np.zeros((n_nodes, m_out))
+
+    def link_capacity(lid):
+        return links[lid].lanes * links[lid].capacity_vphpl
+
+    for n, node in enumerate(nodes):
+        for k, lid in enumerate(node.from_):
+            a["node_in"][n, k], a["node_in_mask"][n, k] = last[lid], True
+        for m, lid in enumerate(node.to):
+            a["node_out"][n, m], a["node_out_mask"][n, m] = cell_start[lid], True
+        caps = [link_capacity(lid) for lid in node.from_]
+        priority[n, : len(caps)] = node.priorities or [c / sum(caps) for c in caps]  # ∝ capacity (Daganzo 1995)
+        turning[n, : len(node.to)] = node.turning or [1.0]
+        major = _major_input(node)
+        a["node_major"][n] = node.from_.index(major)
+        if node.minor is not None:
+            a["node_minor"][n] = node.from_.index(node.minor)
+        capacity_out = sum(link_capacity(lid) for lid in node.to)
+        a["node_drop"][n] = len(node.from_) > 1 or capacity_out < sum(caps) - 1e-9  # a merge or a lane drop
+        for lid in node.to:
+            a["upstream_cell"][cell_start[lid]] = last[major]
+    for o in spec.origins:
+        a["upstream_cell"][cell_start[o.link]] = -1
+    return a, priority, turning
+
+
+def _topology(spec, source, order, counts, downstream, cell_start, last, nodes: dict) -> Topology:
+    """The static index arrays and maps of the cell network (``nodes`` from ``_node_arrays``)."""
+    n_cells = sum(counts.values())
+    cell_link = np.concatenate([np.full(counts[lid], i, dtype=np.int32) for i, lid in enumerate(order)])
+    interior = np.zeros(n_cells, dtype=bool)
+    for lid in order:
+        interior[cell_start[lid] : last[lid]] = True
+    chains = _chains(spec, downstream)
+    length_of = {lk.id: lk.length_m for lk in spec.links}
+    group_ids, cell_group = _super_segments(spec, source, chains, cell_start, counts, length_of)
+    mainline = np.concatenate([np.arange(cell_start[lid], cell_start[lid] + counts[lid]) for lid in chains[0]])
+    return Topology(
         link_ids=tuple(order),
         cell_link=cell_link,
         interior=interior,
-        upstream_cell=upstream_cell,
-        node_in=node_in,
-        node_in_mask=node_in_mask,
-        node_out=node_out,
-        node_out_mask=node_out_mask,
-        node_major=node_major,
-        node_minor=node_minor,
-        node_drop=node_drop,
+        **nodes,
         origin_ids=tuple(o.id for o in spec.origins),
         origin_cell=np.array([cell_start[o.link] for o in spec.origins], np.int32),
         destination_cell=np.array([last[d.link] for d in spec.destinations], np.int32),
@@ -362,6 +364,15 @@ def compile_network(
         mainline_cells=mainline.astype(np.int32),
         gap_model=spec.merge.gap_acceptance.model,
     )
+
+
+def _parameters(spec: ScenarioSpec, order, counts, priority, turning, topo: Topology) -> Network:
+    """The float32 parameters per cell (from each link) and per node, with the topology."""
+    links = {lk.id: lk for lk in spec.links}
+
+    def per_cell(fn):
+        return np.concatenate([np.full(counts[lid], fn(links[lid]), dtype=np.float64) for lid in order])
+
     sim = spec.simulation
     settings = SimSettings(
         dt_s=sim.time_step_s,
@@ -380,8 +391,8 @@ def compile_network(
         wave_speed_kmh=f32(per_cell(_wave_speed)),
         jam_density_vpkmpl=f32(per_cell(_jam_density)),
         posted_limit_kmh=f32(per_cell(lambda lk: lk.speed_limit_kmh or np.inf)),
-        node_priority=f32(node_priority),
-        node_turning=f32(node_turning),
+        node_priority=f32(priority),
+        node_turning=f32(turning),
         destination_capacity_vph=f32([d.capacity_vph or np.inf for d in spec.destinations]),
         drop_epsilon=f32(drop.epsilon if drop.enabled else 0.0),
         drop_band_vpkmpl=f32(drop.transition_vpkmpl),
@@ -394,37 +405,4 @@ def compile_network(
         drop_cv=f32(spec.stochastic_capacity.drop_cv),
         topo=topo,
         sim=settings,
-    )
-
-
-def compile_demand(spec: ScenarioSpec, pattern: str, source: str = "<scenario>") -> Demand:
-    """Knot arrays (O, K) for one named pattern; origins it omits get zero demand."""
-    patterns = spec.demand.patterns
-    if pattern not in patterns:
-        raise ScenarioError(
-            f"unknown demand pattern {pattern!r}; this scenario has {sorted(patterns)}",
-            source=source,
-            field="demand.patterns",
-        )
-    origin_ids = [o.id for o in spec.origins]
-    for name, by_origin in patterns.items():
-        for oid in by_origin:
-            if oid not in origin_ids:
-                _fail(source, f"demand.patterns.{name}", f"unknown origin {oid!r}; known: {origin_ids}")
-    rows = patterns[pattern]
-    width = max([len(rows.get(oid, [])) for oid in origin_ids] + [1])
-    t = np.zeros((len(origin_ids), width))
-    lo = np.zeros_like(t)
-    hi = np.zeros_like(t)
-    for i, oid in enumerate(origin_ids):
-        knots = rows.get(oid, [(0.0, 0.0)])
-        for k in range(width):
-            time, value = knots[min(k, len(knots) - 1)]
-            low, high = value if isinstance(value, tuple) else (value, value)
-            t[i, k], lo[i, k], hi[i, k] = time, low, high
-    return Demand(
-        time_s=jnp.asarray(t, jnp.float32),
-        low_vph=jnp.asarray(lo, jnp.float32),
-        high_vph=jnp.asarray(hi, jnp.float32),
-        poisson=spec.demand.poisson,
     )

@@ -14,7 +14,8 @@ from trafficjax.cost import estimate_spec
 from trafficjax.errors import ScenarioError
 from trafficjax.fileio import FileFormatError, parse_yaml, read_text
 from trafficjax.network import Demand, Network
-from trafficjax.scenario.compile import cells_per_link, compile_demand, compile_network
+from trafficjax.scenario.compile import cells_per_link, compile_network
+from trafficjax.scenario.demand import compile_demand
 from trafficjax.scenario.spec import ScenarioSpec
 
 _DATA = resources.files("trafficjax.scenario") / "data"
