@@ -36,8 +36,9 @@ def measure(envs: int, updates: int, reps: int, algorithm: str = "dqn") -> dict:
     from trafficjax.dqn import regime_config
     from trafficjax.dqn.make import make_train
 
-    pqn = {"algorithm": "pqn", "layer_norm": True, "value_decomposition": True} if algorithm == "pqn" else {}
-    config = regime_config("src", num_envs=envs, updates_per_step=updates, learning_starts=0, **pqn)
+    pqn = algorithm == "pqn"
+    learner = {"value_decomposition": True} if pqn else {"updates_per_step": updates, "learning_starts": 0}
+    config = regime_config("src", algorithm=algorithm, num_envs=envs, **learner)  # PQN: LayerNorm by default
     trainer = make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
     timing = time_jitted(jax.jit(trainer.run_episode), state, reps=reps)

@@ -108,6 +108,8 @@ def test_plot_title_names_the_seed(tmp_path, monkeypatch):
             {"algorithm": "dqn", "value_decomposition": True, "num_envs": 8},
         ),
         (["--no-vdn", "--reward", "study"], {"algorithm": "pqn", "value_decomposition": False, "exit_weight": 0.0}),
+        (["--recipe", "study", "--updates", "4"], {"algorithm": "dqn", "updates_per_step": 4}),
+        (["--algorithm", "dqn"], {"algorithm": "dqn", "updates_per_step": 1, "num_envs": 1024}),
     ],
 )
 def test_train_recipes_and_flags_that_override_them(flags, expected, monkeypatch, tmp_path):
@@ -129,6 +131,17 @@ def test_train_recipes_and_flags_that_override_them(flags, expected, monkeypatch
         actual = config.env.exit_weight if name == "exit_weight" else getattr(config, name)
         assert actual == value, name
     assert config.layer_norm == (config.algorithm == "pqn")
+
+
+@pytest.mark.parametrize(
+    ("flags", "source"), [([], "(recipe 'default')"), (["--algorithm", "pqn", "--recipe", "study"], "(--algorithm)")]
+)
+def test_train_refuses_a_flag_of_the_other_learner(flags, source, capsys, tmp_path):
+    argv = ["train", "merge_2to1", "--out", str(tmp_path / "run"), "--updates", "4", *flags]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--updates is a DQN option, but this run trains PQN" in err[0] and source in err[0]
+    assert not (tmp_path / "run").exists()
 
 
 def test_sweep_trials_pass_train_flags_both_ways():

@@ -1,7 +1,9 @@
 """``trafficjax train SCENARIO --regime src|src-tl [--recipe default|study]``: train a speed-limit policy.
 
 A recipe fixes the learner, reward, environments and episodes (``trafficjax.dqn.config.RECIPES``);
-each flag given overrides its recipe's value.
+each flag given overrides its recipe's value. A flag of one learner only (``--updates``: replay
+DQN) given for the other is refused with a one-line error rather than ignored, so that a run never
+silently trains without a setting its command line asked for.
 """
 
 from __future__ import annotations
@@ -33,7 +35,12 @@ def add_parser(sub):
     )
     p.add_argument("--envs", type=int, default=None, help="parallel environments (default: the recipe's)")
     p.add_argument("--episodes", type=int, default=None, help="training episodes (default: the recipe's)")
-    p.add_argument("--updates", type=int, default=1, help="gradient steps per parallel step (default: 1)")
+    p.add_argument(
+        "--updates",
+        type=int,
+        default=None,
+        help="replay DQN only: gradient steps per parallel step (default: 1); PQN does epochs x minibatches",
+    )
     p.add_argument(
         "--vdn",
         action=argparse.BooleanOptionalAction,
@@ -56,9 +63,14 @@ def add_parser(sub):
     return p
 
 
+# Flags that set a field of one learner only: flag -> (field, the learner it belongs to)
+LEARNER_FLAGS = {"updates": ("updates_per_step", "dqn")}
+
+
 def run(args) -> int:
     from trafficjax.dqn.config import RECIPES, regime_config
     from trafficjax.dqn.run import train_regime
+    from trafficjax.errors import ConfigError
 
     given = {
         "algorithm": args.algorithm,
@@ -68,14 +80,17 @@ def run(args) -> int:
         "episodes": args.episodes,
     }
     recipe = {**RECIPES[args.recipe], **{k: v for k, v in given.items() if v is not None}}
-    config = regime_config(
-        args.regime,
-        scenario=args.scenario,
-        model=args.model,
-        updates_per_step=args.updates,
-        layer_norm=recipe["algorithm"] == "pqn",
-        **recipe,
-    )
+    for flag, (field, learner) in LEARNER_FLAGS.items():
+        value = getattr(args, flag)
+        if value is not None and recipe["algorithm"] != learner:
+            source = "--algorithm" if args.algorithm else f"recipe {args.recipe!r}"
+            raise ConfigError(
+                f"--{flag} is a {learner.upper()} option, but this run trains {recipe['algorithm'].upper()} "
+                f"({source}): drop --{flag} or add --algorithm {learner}"
+            )
+        if value is not None:
+            recipe[field] = value
+    config = regime_config(args.regime, scenario=args.scenario, model=args.model, **recipe)
     out = args.out or Path("runs") / f"{Path(args.scenario).stem}-{args.regime}"
     result = train_regime(config, out, regime=args.regime, seed=args.seed, resume=args.resume, force=args.force)
     last = result["history"][-1]

@@ -1,9 +1,21 @@
-"""Deep Q-learning over super-segment states (Flax + Optax), trained as one jitted program."""
+"""Deep Q-learning over super-segment states (Flax + Optax), trained as one jitted program:
+the study's replay DQN (``DQNConfig``) and PQN (``PQNConfig``)."""
 
 from trafficjax.dqn.buffer import ReplayBuffer, Transitions
-from trafficjax.dqn.config import RECIPES, REGIMES, REWARDS, DQNConfig, regime_config
+from trafficjax.dqn.config import (
+    RECIPES,
+    REGIMES,
+    REWARDS,
+    DQNConfig,
+    LearnerConfig,
+    PQNConfig,
+    learner_config,
+    regime_config,
+)
+from trafficjax.dqn.dqn import DQNState, DQNTrainer, q_loss
 from trafficjax.dqn.make import make_train
 from trafficjax.dqn.network import QNetwork
+from trafficjax.dqn.pqn import PQNTrainer
 from trafficjax.dqn.train import (
     EpisodeLog,
     Exploration,
@@ -11,7 +23,6 @@ from trafficjax.dqn.train import (
     TrainState,
     epsilon,
     explore_durations,
-    q_loss,
     select_action,
 )
 
@@ -20,8 +31,13 @@ __all__ = [
     "REGIMES",
     "REWARDS",
     "DQNConfig",
+    "DQNState",
+    "DQNTrainer",
     "EpisodeLog",
     "Exploration",
+    "LearnerConfig",
+    "PQNConfig",
+    "PQNTrainer",
     "QNetwork",
     "ReplayBuffer",
     "TrainState",
@@ -29,6 +45,7 @@ __all__ = [
     "Transitions",
     "epsilon",
     "explore_durations",
+    "learner_config",
     "make_train",
     "q_loss",
     "regime_config",

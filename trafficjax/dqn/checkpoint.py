@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from trafficjax.dqn.config import DQNConfig
+from trafficjax.dqn.config import LearnerConfig
 from trafficjax.errors import ConfigError
 from trafficjax.fileio import atomic_write, read_json, write_json
 from trafficjax.network import Network
@@ -66,7 +66,7 @@ def _finite_or_raise(tree, where: str) -> None:
             raise ConfigError(f"{where}: non-finite values (NaN or inf) in {jax.tree_util.keystr(path)}")
 
 
-def save(directory: str | Path, state, config: DQNConfig, *, fingerprint: str, regime: str, history: list) -> Path:
+def save(directory: str | Path, state, config: LearnerConfig, *, fingerprint: str, regime: str, history: list) -> Path:
     """Commit the training state and its metadata to ``directory`` as one checkpoint.
 
     The state goes to a file named by its content hash, then ``meta.json`` (the manifest: episode,
@@ -127,7 +127,8 @@ _META_KEYS = ("format", "episode", "state_file", "state_sha256", "config", "fing
 
 
 def load_meta(path: str | Path) -> dict:
-    """The manifest of a checkpoint: config (as a DQNConfig), fingerprint, regime, history, episode."""
+    """The manifest of a checkpoint: config (a ``DQNConfig`` or ``PQNConfig``, by its ``"algorithm"``),
+    fingerprint, regime, history, episode."""
     file = _directory(path) / META_FILE
     try:
         meta = read_json(file)
@@ -140,11 +141,22 @@ def load_meta(path: str | Path) -> dict:
             raise ValueError(f"format {meta['format']!r}, this version reads {FORMAT}")
         if not isinstance(meta["history"], list) or meta["episode"] != len(meta["history"]):
             raise ValueError(f"episode {meta['episode']} does not match the {len(meta['history'])} history entries")
-        meta["config"] = DQNConfig.from_dict(meta["config"])
+        meta["config"] = LearnerConfig.from_dict(meta["config"])
     except (ValueError, KeyError, TypeError) as exc:
         message = str(exc).removeprefix(f"{file}: ")
         raise ConfigError(f"{file}: unreadable checkpoint metadata ({message})") from None
     return meta
+
+
+# Older PQN states carried a replay buffer and target network set to None; today's have neither.
+LEGACY_EMPTY_FIELDS = ("buffer", "target_params")
+
+
+def _without_legacy_fields(raw):
+    """A restored state dict without the empty (``None``) fields older PQN states stored."""
+    if not isinstance(raw, dict):
+        return raw
+    return {k: v for k, v in raw.items() if not (k in LEGACY_EMPTY_FIELDS and v is None)}
 
 
 def load_state(path: str | Path, template, meta: dict | None = None):
@@ -160,7 +172,7 @@ def load_state(path: str | Path, template, meta: dict | None = None):
         raise ConfigError(f"{file}: content does not match the SHA-256 in {META_FILE}; the file is corrupted")
     try:
         expected = _keys_to_data(template)
-        restored = serialization.from_bytes(expected, data)
+        restored = serialization.from_state_dict(expected, _without_legacy_fields(serialization.msgpack_restore(data)))
         pairs = zip(jax.tree_util.tree_leaves_with_path(restored), jax.tree.leaves(expected), strict=True)
         mismatched = [jax.tree_util.keystr(p) for (p, got), want in pairs if np.shape(got) != want.shape]
         if mismatched:

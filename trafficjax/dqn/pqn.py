@@ -12,9 +12,9 @@ from __future__ import annotations
 import dataclasses
 
 import jax
-import optax
 
 from trafficjax.dqn.train import EpisodeLog, Trainer, TrainState, episode_log, regression_loss
+from trafficjax.errors import ConfigError
 
 
 def lambda_returns(reward, q_next_max, gamma: float, lam: float) -> jax.Array:
@@ -33,20 +33,23 @@ def lambda_returns(reward, q_next_max, gamma: float, lam: float) -> jax.Array:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PQNTrainer(Trainer):
-    """``init``/``run_episode``/``train``/``greedy_actions`` as ``Trainer``; the state has no
-    replay buffer and no target network (both ``None``)."""
+    """``Trainer`` on Q(λ) targets (``config``: a ``PQNConfig``); its state is the plain
+    ``TrainState``, with no replay buffer and no target network."""
 
-    def init(self, key: jax.Array) -> TrainState:
-        return super().init(key).replace(buffer=None, target_params=None)
+    def __post_init__(self):
+        transitions = self.env.n_intervals * self.config.num_envs
+        if self.config.minibatches > transitions:
+            raise ConfigError(
+                f"PQN minibatches={self.config.minibatches} exceeds the {transitions} transitions "
+                "of an episode (decisions × num_envs): use fewer minibatches or more environments"
+            )
 
     def _gradient_step(self, state: TrainState, batch):
-        cfg = self.config
         obs, action, target = batch
         loss, grads = jax.value_and_grad(regression_loss, argnums=1)(
-            self.network.apply, state.params, obs, action, target, cfg.value_decomposition
+            self.network.apply, state.params, obs, action, target, self.config.value_decomposition
         )
-        updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
-        params = optax.apply_updates(state.params, updates)
+        params, opt_state = self._apply(state, grads)
         return state.replace(params=params, opt_state=opt_state, grad_steps=state.grad_steps + 1), loss
 
     def run_episode(self, state: TrainState) -> tuple[TrainState, EpisodeLog]:

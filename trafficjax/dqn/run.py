@@ -19,7 +19,7 @@ from pathlib import Path
 import jax
 
 from trafficjax.dqn import checkpoint, rundir
-from trafficjax.dqn.config import DQNConfig
+from trafficjax.dqn.config import LearnerConfig
 from trafficjax.dqn.make import make_train
 from trafficjax.errors import ConfigError, Interrupted
 from trafficjax.fileio import write_json
@@ -53,7 +53,7 @@ def deferred_signals(signals=(signal.SIGINT, signal.SIGTERM)):
 
 
 def train_regime(
-    config: DQNConfig,
+    config: LearnerConfig,
     out: str | Path,
     *,
     regime: str,
@@ -74,7 +74,7 @@ def train_regime(
         return _train(config, out, stop, **options)
 
 
-def _train(config: DQNConfig, out: Path, stop: dict, *, regime, seed, resume, progress, every) -> dict:
+def _train(config: LearnerConfig, out: Path, stop: dict, *, regime, seed, resume, progress, every) -> dict:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     trainer = make_train(config)

@@ -1,15 +1,15 @@
-"""DQN training as one pure, jitted program (PureJaxRL style): the ``Trainer`` (``dqn.make.make_train``).
+"""What the learners share (PureJaxRL style): the ``Trainer`` base, its state, ε-greedy exploration,
+the episode log and the regression loss. ``dqn.dqn`` (replay buffer, target network) and
+``dqn.pqn`` (λ-returns, neither) build on it; ``dqn.make.make_train`` picks one.
 
 ``lax.scan`` over environment steps with ``num_envs`` environments in parallel (``vmap``);
 ``Trainer.train(key)`` is the whole run as a function of one key, so ``vmap`` over keys trains
 several seeds at once. Keys are split, never re-bound to a constant.
-
-Loss (the study's, per super-segment heads): Σ_i (r_i + γ·max_a' Q̄_i(o', a') − Q_i(o, a_i))²,
-with Q̄ a periodically copied target network (Mnih et al. 2015), Adam and global-norm clipping.
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 from typing import Any
 
@@ -18,19 +18,18 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from trafficjax.dqn.buffer import ReplayBuffer, Transitions
-from trafficjax.dqn.config import DQNConfig
+from trafficjax.dqn.config import LearnerConfig
 from trafficjax.dqn.network import QNetwork
 from trafficjax.env import SuperSegmentEnv
 
 
 @struct.dataclass
 class TrainState:
+    """A learner's state between steps; ``dqn.DQNState`` adds the replay buffer and target network."""
+
     params: Any
-    target_params: Any
     opt_state: Any
-    buffer: ReplayBuffer
-    env_state: Any  # the batch's environment state (model arrays batch-last, see env.step_batch)
+    env_state: Any  # the batch's environment state (model arrays batch-last, see env.step)
     obs: jax.Array  # (B, D)
     exploration: Exploration
     key: jax.Array
@@ -61,17 +60,6 @@ def episode_log(loss, eps, info) -> EpisodeLog:
     )
 
 
-def q_loss(q_taken_fn, params, target_params, batch: Transitions, gamma: float, decomposed: bool = False) -> jax.Array:
-    """Mean over the batch of Σ_segments (r + γ·(1 − done)·max_a' Q̄(o', a') − Q(o, a))² (the
-    study's independent heads), or with ``decomposed`` the squared error of the sums over
-    segments, Q(o, a) = Σ_i Q_i(o, a_i) against Σ_i r_i (value decomposition networks, Sunehag
-    et al. 2018)."""
-    q_next = q_taken_fn(target_params, batch.next_obs).max(axis=-1)
-    not_done = 1.0 - batch.terminated.astype(jnp.float32)[:, None]
-    target = batch.reward + gamma * not_done * q_next
-    return regression_loss(q_taken_fn, params, batch.obs, batch.action, target, decomposed)
-
-
 def regression_loss(q_fn, params, obs, action, target, decomposed: bool = False) -> jax.Array:
     """Mean over the batch of Σ_segments (target − Q(o, a))², or (Σ target − Σ Q(o, a))² when
     ``decomposed``; ``target`` (N, G) is held fixed."""
@@ -83,7 +71,7 @@ def regression_loss(q_fn, params, obs, action, target, decomposed: bool = False)
     return jnp.mean(jnp.sum((target - q_taken) ** 2, axis=-1))
 
 
-def epsilon(config: DQNConfig, episode) -> jax.Array:
+def epsilon(config: LearnerConfig, episode) -> jax.Array:
     """ε for an episode: from eps_start, minus eps_decay per episode, floored at eps_end."""
     return jnp.maximum(config.eps_end, config.eps_start - config.eps_decay * episode)
 
@@ -123,8 +111,12 @@ def select_action(key, q_values, eps, explore: Exploration, max_steps: int, zeta
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Trainer:
-    config: DQNConfig
+class Trainer(abc.ABC):
+    """The loop every learner shares: ``init``, ε-greedy ``_act`` on all environments in lockstep,
+    ``_apply`` of a gradient, ``train`` over episodes and ``greedy_actions``; a learner adds its
+    own ``run_episode`` (and any state beyond ``TrainState``)."""
+
+    config: LearnerConfig
     env: SuperSegmentEnv
     network: QNetwork
     optimizer: optax.GradientTransformation
@@ -133,17 +125,15 @@ class Trainer:
     def steps_per_episode(self) -> int:
         return self.env.n_intervals
 
-    def init(self, key: jax.Array) -> TrainState:
+    def _start(self, key: jax.Array) -> dict:
+        """The ``TrainState`` fields of a fresh run: new weights, every environment reset."""
         cfg, env = self.config, self.env
         k_net, k_env, key = jax.random.split(key, 3)
         params = self.network.init(k_net, jnp.zeros((1, env.obs_size)))
-        env_params = env.default_params()
-        obs, env_state = env.reset_batch(jax.random.split(k_env, cfg.num_envs), env_params)
-        return TrainState(
+        obs, env_state = env.reset(jax.random.split(k_env, cfg.num_envs), env.default_params())
+        return dict(
             params=params,
-            target_params=params,
             opt_state=self.optimizer.init(params),
-            buffer=ReplayBuffer.create(cfg.buffer_size, env.obs_size, env.n_segments),
             env_state=env_state,
             obs=obs,
             exploration=Exploration.none((cfg.num_envs, env.n_segments)),
@@ -152,26 +142,13 @@ class Trainer:
             grad_steps=jnp.zeros((), jnp.int32),
         )
 
-    def _update(self, state: TrainState, key) -> tuple[TrainState, jax.Array]:
-        cfg = self.config
-        batch = state.buffer.sample(key, cfg.batch_size)
-        loss, grads = jax.value_and_grad(q_loss, argnums=1)(
-            self.network.apply, state.params, state.target_params, batch, cfg.gamma, cfg.value_decomposition
-        )
+    def init(self, key: jax.Array) -> TrainState:
+        return TrainState(**self._start(key))
+
+    def _apply(self, state: TrainState, grads):
+        """(params, opt_state) after one optimiser step on ``grads``."""
         updates, opt_state = self.optimizer.update(grads, state.opt_state, state.params)
-        params = optax.apply_updates(state.params, updates)
-        ready = state.buffer.size >= cfg.learning_starts
-        keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(ready, n, o), new, old)  # noqa: E731
-        grad_steps = state.grad_steps + ready.astype(jnp.int32)
-        copy = ready & (grad_steps % cfg.target_every == 0)
-        target = jax.tree.map(lambda p, t: jnp.where(copy, p, t), params, state.target_params)
-        state = state.replace(
-            params=keep(params, state.params),
-            opt_state=keep(opt_state, state.opt_state),
-            target_params=target,
-            grad_steps=grad_steps,
-        )
-        return state, jnp.where(ready, loss, jnp.nan)
+        return optax.apply_updates(state.params, updates), opt_state
 
     def _act(self, state: TrainState, k_act, k_env):
         """ε-greedy actions for every environment and one decision of all of them in lockstep:
@@ -183,34 +160,14 @@ class Trainer:
             k_act, q_values, eps, state.exploration, cfg.explore_max_steps, cfg.explore_zeta
         )
         keys = jax.random.split(k_env, cfg.num_envs)
-        step_batch = env.sharded_step_batch()  # the batch split over local devices, if several
-        obs, env_state, _, _, info = step_batch(keys, state.env_state, action, env.default_params())
+        step = env.sharded_step_batch()  # the batch split over local devices, if several
+        obs, env_state, _, _, info = step(keys, state.env_state, action, env.default_params())
         stepped = state.replace(env_state=env_state, obs=obs, exploration=exploration, env_steps=state.env_steps + 1)
         return stepped, action, eps, info
 
-    def _env_step(self, state: TrainState, _):
-        cfg = self.config
-        key, k_act, k_env, k_learn = jax.random.split(state.key, 4)
-        stepped, action, eps, info = self._act(state, k_act, k_env)
-        buffer = state.buffer.add(
-            Transitions(
-                obs=state.obs,
-                action=action,
-                reward=info["reward_per_segment"],
-                next_obs=info["final_obs"],
-                terminated=info["terminated"],
-            )
-        )
-        state = stepped.replace(buffer=buffer, key=key)
-        state, losses = jax.lax.scan(
-            lambda s, k: self._update(s, k), state, jax.random.split(k_learn, cfg.updates_per_step)
-        )
-        return state, (losses.mean(), eps, info)
-
+    @abc.abstractmethod
     def run_episode(self, state: TrainState) -> tuple[TrainState, EpisodeLog]:
         """One training episode of every parallel environment (they run in lockstep)."""
-        state, (loss, eps, info) = jax.lax.scan(self._env_step, state, None, length=self.steps_per_episode)
-        return state, episode_log(loss, eps[-1], info)
 
     def train(self, key: jax.Array) -> tuple[TrainState, EpisodeLog]:
         """The whole run as a pure function of ``key`` (vmap it over keys for several seeds)."""

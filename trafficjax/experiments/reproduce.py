@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trafficjax.dqn.config import REGIMES, regime_config
+from trafficjax.dqn.config import REGIMES, DQNConfig, regime_config
 from trafficjax.errors import ConfigError
 from trafficjax.fileio import write_json
 
@@ -110,10 +110,7 @@ def _stage_poc(out: Path, model: str, budget: Budget) -> dict:
 LEARNERS = {
     "src": ("src", {}),
     "src-tl": ("src-tl", {}),
-    "src-pqn": (
-        "src",
-        {"reward": "throughput", "algorithm": "pqn", "layer_norm": True, "value_decomposition": True},
-    ),
+    "src-pqn": ("src", {"reward": "throughput", "algorithm": "pqn", "value_decomposition": True}),  # LayerNorm on
 }
 
 
@@ -127,11 +124,10 @@ def _stage_train(out: Path, model: str, budget: Budget, progress: bool) -> dict:
             regime, scenario="mainz_a60", model=model, num_envs=envs, episodes=budget.train_episodes, **options
         )
         if budget.horizon_s is not None:
-            config = dataclasses.replace(
-                config,
-                env=dataclasses.replace(config.env, horizon_s=budget.horizon_s),
-                learning_starts=min(config.learning_starts, envs),
-            )
+            short = {"env": dataclasses.replace(config.env, horizon_s=budget.horizon_s)}
+            if isinstance(config, DQNConfig):  # the replay buffer fills from the first step
+                short["learning_starts"] = min(config.learning_starts, envs)
+            config = dataclasses.replace(config, **short)
         start = time.perf_counter()
         # reproduce recomputes its stages: an earlier run in out/name is replaced on purpose
         history = train_regime(config, out / name, regime=regime, progress=progress, force=True)["history"]
