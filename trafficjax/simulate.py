@@ -67,9 +67,10 @@ class SimulationResult:
             return "\n\n".join(blocks)
         head = f"{self.scenario} · {self.model} · {self.controller} · demand {self.demand} · {self.seeds} seeds"
         rows = [head, "-" * len(head)]
+        width = max(map(len, self.measures), default=0)  # the longest measure name sets the column
         for name, v in self.measures.items():
             unit = MEASURES[name][0]
-            rows.append(f"{name:<14} {v.mean():>12.2f} ± {v.std():<10.2f} {unit}")
+            rows.append(f"{name:<{width}} {v.mean():>12.2f} ± {v.std():<10.2f} {unit}")
         return "\n".join(rows)
 
     def __str__(self) -> str:
