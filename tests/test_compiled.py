@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import trafficjax as tj
@@ -103,3 +105,43 @@ def test_an_unchanged_scenario_file_is_parsed_once(tmp_path):
     assert tj.load_scenario(path) is first
     path.write_text(text.replace("single_segment", "single_segment_copy", 1))
     assert tj.load_scenario(path) is not first
+
+
+def test_environments_built_alike_share_their_compiled_reset_and_step():
+    """Two ``SuperSegmentEnv`` (and two Gymnasium envs) of one config compile reset and step once;
+    another horizon is another program."""
+    import gymnasium
+
+    from trafficjax.env import EnvConfig, SuperSegmentEnv
+
+    config = EnvConfig(scenario=SCENARIO, demand="high", horizon_s=HORIZON_S)
+
+    def episode_start(env):
+        keys = jax.random.split(jax.random.key(0), 2)
+        _, state = env.jit_reset(keys)
+        return env.jit_step(keys, state, jnp.zeros((2, env.n_segments), jnp.int32))
+
+    first, again = SuperSegmentEnv(config), SuperSegmentEnv(config)
+    assert first == again and hash(first) == hash(again) and first.default_params().net.topo is again._net.topo
+    out = episode_start(first)
+    with backend_compiles() as events:
+        same = episode_start(again)
+    assert events == []
+    raw = lambda x: jax.random.key_data(x) if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) else x  # noqa: E731
+    for a, b in zip(jax.tree.leaves(out), jax.tree.leaves(same), strict=True):
+        np.testing.assert_array_equal(raw(a), raw(b))
+    longer = SuperSegmentEnv(dataclasses.replace(config, horizon_s=2 * HORIZON_S))
+    assert longer != first
+    with backend_compiles() as events:
+        episode_start(longer)
+    assert len(events) >= 1
+
+    def gym_episode_start():
+        env = gymnasium.make("trafficjax/Merge2to1-v0", horizon_s=HORIZON_S)
+        env.reset(seed=1)
+        return env.step(env.action_space.sample())
+
+    gym_episode_start()
+    with backend_compiles() as events:
+        gym_episode_start()
+    assert events == []

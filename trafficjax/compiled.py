@@ -57,6 +57,16 @@ def topology_fingerprint(topo: Topology) -> str:
     return known
 
 
+_SHARED: weakref.WeakValueDictionary[str, Topology] = weakref.WeakValueDictionary()
+
+
+def shared_topology(topo: Topology) -> Topology:
+    """The one live ``Topology`` object with ``topo``'s content (``topo`` itself if it is the first).
+    A network's topology is a static pytree field compared by identity, so two networks built
+    alike reach the same ``jax.jit`` cache entry only when they share this object."""
+    return _SHARED.setdefault(topology_fingerprint(topo), topo)
+
+
 def controller_key(spec: str | Controller) -> tuple:
     """What identifies a controller's program: the object itself, or its spec string (with the
     modification time of a file or directory the spec names)."""

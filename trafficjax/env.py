@@ -18,17 +18,22 @@ Contract (per decision, every ``control_interval_s``, default 60 s):
   keys (B,) run B environments in lockstep (observations and actions (B, ·), the model's
   arrays batch-last, one shared decision counter), each equal to the one-key run.
   ``env_wrappers`` adds the automatic reset and the split over devices around the one step.
+- compiled: ``jit_reset`` / ``jit_step`` are ``reset`` / ``step`` compiled once per config,
+  network topology, parameter shapes and batch shape, and shared by every environment equal to
+  this one (environments compare by config, model and topology content), so a second
+  environment built alike, or a second Gymnasium env, does not compile again.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-from trafficjax import env_wrappers, metrics
+from trafficjax import compiled, env_wrappers, metrics
 from trafficjax.batching import over_trailing
 from trafficjax.control.base import Control
 from trafficjax.errors import ConfigError
@@ -106,11 +111,24 @@ class SuperSegmentEnv:
         self.config = config
         self.scenario = load_scenario(config.scenario)
         self.model = get_model(config.model)
-        self._net = self.model.build_network(self.scenario).replace(compliance=jnp.float32(config.compliance))
+        net = self.model.build_network(self.scenario)
+        # one topology object per content: equal environments share their compiled programs
+        self._net = net.replace(topo=compiled.shared_topology(net.topo), compliance=jnp.float32(config.compliance))
         self._demand = self.scenario.demand(config.demand)
         self.n_intervals = n_intervals(self._net, config.horizon_s)
         self._total_steps = n_steps(self._net, config.horizon_s)
         self.speeds = jnp.asarray(config.speeds_kmh, jnp.float32)
+
+    def _identity(self) -> tuple:
+        return (self.config, self.model, self._net.topo, self._net.sim)  # topo: the shared object
+
+    def __eq__(self, other) -> bool:
+        """Environments with the same config, model and network topology (content) are equal:
+        their programs are the same, so ``jit_reset``/``jit_step`` compile once for all of them."""
+        return isinstance(other, SuperSegmentEnv) and self._identity() == other._identity()
+
+    def __hash__(self) -> int:
+        return hash(self._identity())
 
     # --- shapes -------------------------------------------------------------------------
     @property
@@ -237,6 +255,26 @@ class SuperSegmentEnv:
     def sharded_step_batch(self):
         """``step`` with the batch split over the local devices (``env_wrappers.split_over_devices``)."""
         return env_wrappers.split_over_devices(self.step)
+
+    def jit_reset(self, key: jax.Array, params: EnvParams | None = None):
+        """``reset``, compiled once for every environment equal to this one (same shapes)."""
+        return _jit_reset(self, key, params or self.default_params())
+
+    def jit_step(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams | None = None):
+        """``step``, compiled once for every environment equal to this one (same shapes)."""
+        return _jit_step(self, key, state, action, params or self.default_params())
+
+
+# The environment is a static argument: equal environments (config, model, topology) share the
+# compiled program; the parameters are always arguments, so none of an instance's values is baked in.
+@functools.partial(jax.jit, static_argnums=0)
+def _jit_reset(env: SuperSegmentEnv, key, params):
+    return env.reset(key, params)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _jit_step(env: SuperSegmentEnv, key, state, action, params):
+    return env.step(key, state, action, params)
 
 
 def _batch_of(key: jax.Array) -> tuple[int, ...]:

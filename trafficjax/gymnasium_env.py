@@ -8,6 +8,7 @@ fields of ``trafficjax.env.EnvConfig`` as keyword arguments.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import gymnasium
 import jax
@@ -56,8 +57,6 @@ class TrafficEnv(gymnasium.Env):
         self.core = SuperSegmentEnv(_config(**kwargs))
         self.observation_space, self.action_space = _spaces(self.core)
         self._params = self.core.default_params()
-        self._reset = jax.jit(self.core.reset)
-        self._step = jax.jit(self.core.step)
         self._state = None
         self._key = None
 
@@ -65,7 +64,7 @@ class TrafficEnv(gymnasium.Env):
         super().reset(seed=seed)
         self._key = _seed_key(self.np_random)
         self._key, k = jax.random.split(self._key)
-        obs, self._state = self._reset(k, self._params)
+        obs, self._state = self.core.jit_reset(k, self._params)  # compiled once per config and shape
         return np.asarray(obs), {}
 
     def step(self, action):
@@ -73,7 +72,7 @@ class TrafficEnv(gymnasium.Env):
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         action = jnp.asarray(np.asarray(action, dtype=np.int32))
         self._key, k = jax.random.split(self._key)
-        obs, self._state, reward, done, info = self._step(k, self._state, action, self._params)
+        obs, self._state, reward, done, info = self.core.jit_step(k, self._state, action, self._params)
         out = {"reward_per_segment": np.asarray(info["reward_per_segment"])}
         if bool(done):
             out["measures"] = {name: float(v) for name, v in info["measures"].items()}
@@ -94,19 +93,7 @@ class TrafficVectorEnv(VectorEnv):
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
-        params = self.core.default_params()
-
-        def step_or_reset(keys, state, action, pending):
-            # Gymnasium's next-step autoreset: after the (shared) episode end, reset instead.
-            # The environments start together and end together, so ``pending`` is one flag.
-            obs, stepped, reward, done, info = self.core.step_batch(keys, state, action, params)
-            reset_obs, reset_state = self.core.reset_batch(keys, params)
-            state = jax.tree.map(lambda r, s: jnp.where(pending, r, s), reset_state, stepped)
-            obs = jnp.where(pending, reset_obs, obs)
-            return obs, state, jnp.where(pending, 0.0, reward), jnp.where(pending, False, done), info
-
-        self._reset = jax.jit(lambda keys: self.core.reset_batch(keys, params))
-        self._step = jax.jit(step_or_reset)
+        self._params = self.core.default_params()
         self._state = None
         self._pending = False
 
@@ -117,7 +104,7 @@ class TrafficVectorEnv(VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._key = _seed_key(self.np_random)
-        obs, self._state = self._reset(self._keys())
+        obs, self._state = self.core.jit_reset(self._keys(), self._params)
         self._pending = False
         return np.asarray(obs), {}
 
@@ -125,11 +112,24 @@ class TrafficVectorEnv(VectorEnv):
         if self._state is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         actions = jnp.asarray(np.asarray(actions, dtype=np.int32).reshape(self.num_envs, -1))
-        obs, self._state, reward, done, info = self._step(self._keys(), self._state, actions, self._pending)
+        step = _step_or_reset(self.core, self._keys(), self._state, actions, self._pending, self._params)
+        obs, self._state, reward, done, info = step
         done = np.asarray(done)
         self._pending = bool(done.any())
         infos = {"reward_per_segment": np.asarray(info["reward_per_segment"])}
         return np.asarray(obs), np.asarray(reward), np.zeros(self.num_envs, bool), done, infos
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _step_or_reset(core: SuperSegmentEnv, keys, state, action, pending, params):
+    """Gymnasium's next-step autoreset: after the (shared) episode end, reset instead. The
+    environments start together and end together, so ``pending`` is one flag. ``core`` is static:
+    equal environments share the compiled program."""
+    obs, stepped, reward, done, info = core.step(keys, state, action, params)
+    reset_obs, reset_state = core.reset(keys, params)
+    state = jax.tree.map(lambda r, s: jnp.where(pending, r, s), reset_state, stepped)
+    obs = jnp.where(pending, reset_obs, obs)
+    return obs, state, jnp.where(pending, 0.0, reward), jnp.where(pending, False, done), info
 
 
 def register_envs() -> None:
