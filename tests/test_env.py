@@ -1,5 +1,7 @@
 """The super-segment environment: contract, Gymnasium compliance, vector == loop."""
 
+import dataclasses
+
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
@@ -70,6 +72,29 @@ def test_exit_and_shared_reward_terms(env, step):
     shared = SuperSegmentEnv(EnvConfig(scenario="merge_2to1", reward_sharing=0.25, **SHORT))
     np.testing.assert_allclose(shared.reward(net, state.obs), 0.75 * own + 0.25 * own.mean(), rtol=1e-5)
     np.testing.assert_allclose(shared.reward(net, state.obs).sum(), own.sum(), rtol=1e-5)
+
+
+def test_delay_term_is_the_interval_delay_over_a_jammed_network():
+    """−β_δ·(the interval's Vissim delay, veh·h) / (Σ ρ_J·L·λ·Δt) joins every segment's reward;
+    the delay is the growth of the episode's DELAYTOT over the interval."""
+    config = EnvConfig(scenario="merge_2to1", demand="high", **SHORT)
+    plain, delayed = SuperSegmentEnv(config), SuperSegmentEnv(dataclasses.replace(config, delay_weight=4.0))
+    net = plain.default_params().net
+    jammed_vh = float(np.sum(net.jam_density_vpkmpl * net.length_km * net.lanes)) * 60.0 / 3600.0
+    action = jnp.zeros(plain.n_segments, jnp.int32)  # 30 km/h everywhere: some delay against 30 too
+    _, state_p = plain.reset(jax.random.key(0))
+    _, state_d = delayed.reset(jax.random.key(0))
+    before = 0.0
+    for _ in range(3):
+        _, state_p, _, _, info_p = plain.step(jax.random.key(1), state_p, action)
+        _, state_d, _, _, info_d = delayed.step(jax.random.key(1), state_d, action)
+        delay_vh = float(info_p["measures"]["DELAYTOT"]) - before
+        before = float(info_p["measures"]["DELAYTOT"])
+        expected = np.asarray(info_p["reward_per_segment"]) - 4.0 * delay_vh / jammed_vh
+        np.testing.assert_allclose(info_d["reward_per_segment"], expected, rtol=1e-5, atol=1e-6)
+    assert before > 0.0
+    with pytest.raises(ConfigError, match="delay_weight"):
+        EnvConfig(delay_weight=-1.0)
 
 
 def test_speed_action_sets_limits(env):

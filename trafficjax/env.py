@@ -7,8 +7,9 @@ Contract (per decision, every ``control_interval_s``, default 60 s):
   ``include_lanes`` the lane count / 4 (F = 6), averaged over the super-segment's cells.
 - action (G,) int: index into ``speeds_kmh`` per super-segment, applied with ``compliance``.
 - reward: per super-segment r_i = −α_d·[ρ_i/ρ_J > ρ*_i] + β_v·v_i/v_free (+ β_q·q_out,i/Q_i with
-  ``flow_weight``, our extension, 0 by default); the step reward is
-  Σ_i r_i and ``info["reward_per_segment"]`` holds the vector. ρ* defaults to each
+  ``flow_weight``, + β_x·exit share with ``exit_weight``, − β_δ·delay share with ``delay_weight``:
+  our extensions, 0 by default); the step reward is Σ_i r_i and ``info["reward_per_segment"]``
+  holds the vector. ρ* defaults to each
   super-segment's critical density over jam density (the study's "stay below critical"); a
   number (e.g. the study's 0.3) sets it for all.
 - episode: ``horizon_s`` of simulated time; it ends by time only, so ``terminated`` is always
@@ -59,6 +60,7 @@ class EnvConfig:
     speed_weight: float = 0.2  # β_v on v / v_free
     flow_weight: float = 0.0  # β_q on outflow / capacity (our extension; 0 = the study's reward)
     exit_weight: float = 0.0  # β_x on network exit flow / exit capacity, in every segment's reward (ours)
+    delay_weight: float = 0.0  # β_δ on the interval's network delay (Vissim's) / a jammed network's veh·h (ours)
     reward_sharing: float = 0.0  # λ: r_i ← (1 − λ)·r_i + λ·mean_j r_j (our extension; 0 = the study's)
     include_lanes: bool = False
     auto_reset: bool = True
@@ -70,6 +72,8 @@ class EnvConfig:
             raise ConfigError(f"compliance must be in [0, 1], got {self.compliance}")
         if self.density_threshold is not None and not 0 < self.density_threshold <= 1:
             raise ConfigError(f"density_threshold is ρ*/ρ_J in (0, 1], got {self.density_threshold}")
+        if self.delay_weight < 0:
+            raise ConfigError(f"delay_weight is a penalty weight β_δ ≥ 0, got {self.delay_weight}")
         if not 0.0 <= self.reward_sharing <= 1.0:
             raise ConfigError(f"reward_sharing is a share in [0, 1], got {self.reward_sharing}")
 
@@ -180,11 +184,19 @@ class SuperSegmentEnv:
         capacity = jnp.sum(net.capacity_vphpl[cells] * net.lanes[cells])
         return jnp.sum(obs.outflow_vph[cells]) / capacity
 
-    def reward(self, net: Network, obs: Observation) -> jax.Array:
+    def delay_share(self, net: Network, delay_vh: jax.Array) -> jax.Array:
+        """The network's delay over one control interval (veh·h lost against the desired speed in
+        force, Vissim's DELAYTOT, docs/metrics.md) over the veh·h a network jammed everywhere holds
+        in that interval, Σ_c ρ_J·L·λ·Δt: a share in [0, 1]."""
+        jammed_veh = jnp.sum(net.jam_density_vpkmpl * net.length_km * net.lanes)
+        return delay_vh / (jammed_veh * net.sim.control_interval_s / 3600.0)
+
+    def reward(self, net: Network, obs: Observation, delay_vh: jax.Array | None = None) -> jax.Array:
         """Per-segment reward (G,): −α_d·[ρ/ρ_J > ρ*] + β_v·v/v_free (the study's reward)
-        + β_q·outflow/capacity + β_x·network exit flow/exit capacity (``flow_weight``,
-        ``exit_weight``: our throughput terms, off by default), then a share λ of the network mean
-        mixed into each (``reward_sharing``; the sum over segments is unchanged)."""
+        + β_q·outflow/capacity + β_x·network exit flow/exit capacity − β_δ·delay share of the
+        interval (``flow_weight``, ``exit_weight``, ``delay_weight``: our terms, off by default;
+        ``delay_vh`` () is the network's delay over the interval), then a share λ of the network
+        mean mixed into each (``reward_sharing``; the sum over segments is unchanged)."""
         feats = self.features(net, obs)
         jam, _, crit, _, _ = self._segment_constants(net)
         threshold = crit / jam if self.config.density_threshold is None else self.config.density_threshold
@@ -193,6 +205,10 @@ class SuperSegmentEnv:
         own = -cfg.density_penalty * over + cfg.speed_weight * feats[:, 1] + cfg.flow_weight * feats[:, 4]
         if cfg.exit_weight:
             own = own + cfg.exit_weight * self.exit_share(net, obs)
+        if cfg.delay_weight:
+            if delay_vh is None:
+                raise ConfigError("delay_weight needs the interval's delay: reward(net, obs, delay_vh)")
+            own = own - cfg.delay_weight * self.delay_share(net, delay_vh)
         return (1.0 - cfg.reward_sharing) * own + cfg.reward_sharing * own.mean()
 
     # --- dynamics: one reset and one step, the batch being the key's shape ------------------
@@ -227,7 +243,8 @@ class SuperSegmentEnv:
         control = self._per_env(self.control, batch, (None, 0), -1)(net, action)
         sim, obs, _ = run_interval(self.model, params, state.sim, control, self._total_steps)
         axes = self._obs_axes(obs)
-        per_segment = self._per_env(self.reward, batch, (None, axes))(net, obs)
+        delay_vh = sim.acc.delay_vh - state.acc.delay_vh  # (*B) this interval's network delay
+        per_segment = self._per_env(self.reward, batch, (None, axes, 0))(net, obs, delay_vh)
         next_obs = self._per_env(self.observation, batch, (None, axes))(net, obs)
         reward = per_segment.sum(axis=-1)
         done = jnp.broadcast_to(sim.interval >= self.n_intervals, batch)
