@@ -101,7 +101,7 @@ def test_plot_title_names_the_seed(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     ("flags", "expected"),
     [
-        ([], {"algorithm": "pqn", "value_decomposition": True, "num_envs": 1024, "episodes": 30, "exit_weight": 1.0}),
+        ([], {"algorithm": "pqn", "value_decomposition": True, "num_envs": 1024, "episodes": 30, "exit_weight": 3.0}),
         (["--recipe", "study"], {"algorithm": "dqn", "value_decomposition": False, "num_envs": 64, "exit_weight": 0.0}),
         (
             ["--recipe", "study", "--vdn", "--envs", "8"],

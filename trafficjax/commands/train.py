@@ -31,7 +31,8 @@ def add_parser(sub):
         "--reward",
         default=None,
         choices=["study", "throughput"],
-        help="the study's per-segment reward, or with the network exit flow added (docs/rl.md); default: the recipe's",
+        help="the study's per-segment reward, or with 3 x the network exit flow added (docs/rl.md); "
+        "default: the recipe's",
     )
     p.add_argument("--envs", type=int, default=None, help="parallel environments (default: the recipe's)")
     p.add_argument("--episodes", type=int, default=None, help="training episodes (default: the recipe's)")

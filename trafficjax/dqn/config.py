@@ -143,16 +143,19 @@ REGIMES = {
 
 
 # Rewards (EnvConfig fields). ``study``: the study's −α_d·[ρ > ρ*] + β_v·v per super-segment.
-# ``throughput``: the same plus β_x = 1 times the network's exit flow over its exit capacity in
-# every segment's reward (our extension): on mainz_a60 the study's reward scores the
+# ``throughput``: the same plus β_x = 3 times the network's exit flow over its exit capacity in
+# every segment's reward (our extension). On mainz_a60_estimated the study's reward scores the
 # throughput-best constant policy (30 km/h on s07_bottleneck: +6.3 % vehicles arrived) below
-# 60 km/h everywhere, so an exact optimiser of it cannot find that policy (docs/rl.md).
-REWARDS = {"study": {}, "throughput": {"exit_weight": 1.0}}
+# 60 km/h everywhere, so an exact optimiser of it cannot find that policy. β_x was 1 until the
+# retuning on the calibrated mainz_a60, where β_x = 3 keeps VEHARR at the floor of the speed set
+# (−0.1 %) while β_x = 1 lost 1.2 % (docs/rl.md).
+REWARDS = {"study": {}, "throughput": {"exit_weight": 3.0}}
 
 
 # Training recipes: every ``trafficjax train`` option a recipe fixes, before the user's flags.
-# ``default``: the best we know on mainz_a60 (PQN + value decomposition + the throughput reward,
-# 1,024 environments × 30 episodes; docs/rl.md). ``study``: the study's DQN and reward exactly.
+# ``default``: the best we know on the calibrated mainz_a60 (PQN + value decomposition + the
+# throughput reward, 1,024 environments × 30 episodes; docs/rl.md, "The default recipe on the
+# calibrated mainz_a60"). ``study``: the study's DQN and reward exactly.
 RECIPES = {
     "default": {
         "algorithm": "pqn",
