@@ -8,22 +8,24 @@ import pytest
 from trafficjax import load_scenario
 from trafficjax.errors import ConfigError, ScenarioError
 from trafficjax.metrics import MEASURES
+from trafficjax.scenario.load import parse_scenario
 from trafficjax.sumo import require_sumo
 from trafficjax.sumo.crosscheck import kendall_tau
+from trafficjax.sumo.demand import route_counts
 from trafficjax.sumo.export import export
 from trafficjax.sumo.loop import run_episode
 from trafficjax.sumo.measures import free_flow_time, measures_from_outputs
 
 TRIPINFO = """<tripinfos>
-  <tripinfo id="o0.0.0" depart="0.00" arrival="100.00" duration="100.00" routeLength="2000.00"
+  <tripinfo id="o0.r0.0.0" depart="0.00" arrival="100.00" duration="100.00" routeLength="2000.00"
             waitingTime="10.00" waitingCount="2" timeLoss="30.00" departDelay="0.00">
     <emissions CO2_abs="200000.0"/>
   </tripinfo>
-  <tripinfo id="o1.0.0" depart="20.00" arrival="120.00" duration="100.00" routeLength="2000.00"
+  <tripinfo id="o1.r1.0.0" depart="20.00" arrival="120.00" duration="100.00" routeLength="2000.00"
             waitingTime="0.00" waitingCount="0" timeLoss="10.00" departDelay="5.00">
     <emissions CO2_abs="100000.0"/>
   </tripinfo>
-  <tripinfo id="o0.1.0" depart="150.00" arrival="-1" duration="50.00" routeLength="500.00"
+  <tripinfo id="o0.r0.1.0" depart="150.00" arrival="-1" duration="50.00" routeLength="500.00"
             waitingTime="20.00" waitingCount="1" timeLoss="35.00" departDelay="0.00">
     <emissions CO2_abs="100000.0"/>
   </tripinfo>
@@ -61,6 +63,45 @@ def test_measures_from_a_hand_built_tripinfo(tmp_path):
     assert m["EMISSIONSCO2"] == pytest.approx(400.0 / 4500.0 * (served + 1) / served)  # g/veh·m
 
 
+# Two off-ramps in a row: the routes' shares are the turning fractions' products 0.8·0.75, 0.8·0.25, 0.2.
+DIVERGES = {
+    "name": "two_offramps",
+    "simulation": {"time_step_s": 2, "cell_length_m": 100, "control_interval_s": 60, "horizon_s": 600},
+    "link_defaults": {"lanes": 2, "free_speed_kmh": 100, "capacity_vphpl": 1800, "jam_density_vpkmpl": 150},
+    "links": [
+        {"id": "upstream", "length_m": 600},
+        {"id": "middle", "length_m": 600},
+        {"id": "downstream", "length_m": 600},
+        {"id": "exit_a", "length_m": 300, "lanes": 1, "free_speed_kmh": 60},
+        {"id": "exit_b", "length_m": 300, "lanes": 1, "free_speed_kmh": 60},
+    ],
+    "nodes": [
+        {"from": ["upstream"], "to": ["middle", "exit_a"], "turning": [0.8, 0.2]},
+        {"from": ["middle"], "to": ["downstream", "exit_b"], "turning": [0.75, 0.25]},
+    ],
+    "origins": [{"id": "main", "link": "upstream"}],
+    "destinations": [{"link": "downstream"}, {"link": "exit_a"}, {"link": "exit_b"}],
+    "demand": {"default": "base", "patterns": {"base": {"main": [[0, 2400]]}}},
+}
+DIVERGE_SHARES = {"downstream": 0.6, "exit_b": 0.2, "exit_a": 0.2}
+
+
+def _scenario(name: str):
+    return parse_scenario(DIVERGES, "two_offramps") if name == "two_offramps" else load_scenario(name)
+
+
+def test_route_counts_deal_each_origin_exactly_and_follow_the_shares():
+    rng = np.random.default_rng(0)
+    counts = rng.integers(0, 40, (20, 2))
+    shares = [0.5, 0.3, 0.2, 1.0]  # origin 0: three routes; origin 1: one
+    per_route = route_counts(counts, [0, 0, 0, 1], shares)
+    assert np.all(per_route >= 0)
+    assert np.array_equal(per_route[:, :3].sum(axis=1), counts[:, 0])  # every origin's vehicles, no more
+    assert np.array_equal(per_route[:, 3], counts[:, 1])
+    dealt = np.cumsum(counts[:, 0])[:, None] * np.array(shares[:3])
+    assert np.abs(np.cumsum(per_route[:, :3], axis=0) - dealt).max() < 1.0  # within one vehicle of the share
+
+
 def test_kendall_tau_by_hand():
     assert kendall_tau([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert kendall_tau([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
@@ -92,9 +133,9 @@ def sumolib():
     return pytest.importorskip("sumolib")
 
 
-@pytest.mark.parametrize("name", ["merge_2to1", "mainz_a60"])
+@pytest.mark.parametrize("name", ["merge_2to1", "mainz_a60", "two_offramps"])
 def test_export_round_trips(name, tmp_path, sumolib):
-    sc = load_scenario(name)
+    sc = _scenario(name)
     ex = export(sc, tmp_path, horizon_s=60.0)
     net = sumolib.net.readNet(str(ex.net))
     for lk in sc.spec.links:
@@ -105,6 +146,41 @@ def test_export_round_trips(name, tmp_path, sumolib):
     for tls in ex.layout.signal_tls:
         assert net.getTLS(tls) is not None
     assert ex.counts.sum() > 0
+    origin = np.asarray(ex.layout.route_origin)
+    for o in range(len(sc.spec.origins)):  # each origin's vehicles dealt to its routes, shares summing to 1
+        assert np.array_equal(ex.route_counts[:, origin == o].sum(axis=1), ex.counts[:, o])
+        assert sum(np.asarray(ex.layout.route_share)[origin == o]) == pytest.approx(1.0)
+
+
+def test_diverge_exports_routes_and_right_hand_off_ramps(tmp_path, sumolib):
+    ex = export(_scenario("two_offramps"), tmp_path, horizon_s=60.0)
+    shares = {
+        route[-1].split(".")[0]: share for route, share in zip(ex.layout.routes, ex.layout.route_share, strict=True)
+    }
+    assert shares == pytest.approx(DIVERGE_SHARES)
+    net = sumolib.net.readNet(str(ex.net))
+    for last, main, ramp in (("upstream.5", "middle.0", "exit_a.0"), ("middle.5", "downstream.0", "exit_b.0")):
+        lanes = net.getEdge(last).getLanes()  # lane 0 is the rightmost
+        reach = [{c.getToLane().getEdge().getID() for c in lane.getOutgoing()} for lane in lanes]
+        assert reach == [{main, ramp}, {main}]  # the off-ramp leaves from the right lane, the left goes on
+
+
+def test_diverge_closed_loop_conserves_vehicles_and_splits_by_turning(tmp_path, sumolib):
+    import xml.etree.ElementTree as ET
+
+    run = run_episode(_scenario("two_offramps"), "no-control", tmp_path, horizon_s=600.0)
+    end = run.final_counts
+    assert end["loaded"] == end["inserted"] == run.offered_veh == 400  # 2,400 veh/h for 10 minutes
+    assert end["arrived"] + end["running"] + end["waiting"] == run.offered_veh
+    arrived = {}
+    for trip in ET.parse(tmp_path / "tripinfo.xml").getroot().iter("tripinfo"):
+        if float(trip.get("arrival")) >= 0:
+            dest = trip.get("arrivalLane").split(".")[0]
+            arrived[dest] = arrived.get(dest, 0) + 1
+    assert sum(arrived.values()) == end["arrived"] > 300
+    for dest, share in DIVERGE_SHARES.items():  # measured 0.593, 0.208, 0.199 of 361 arrivals
+        assert arrived[dest] / end["arrived"] == pytest.approx(share, abs=0.03), dest
+    assert run.measures["DEMANDLATENT"] == 0 and run.measures["SPEEDAVG"] > 80.0  # light load: no queues
 
 
 def test_closed_loop_conserves_vehicles_and_applies_limits(tmp_path, sumolib):

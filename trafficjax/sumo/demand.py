@@ -3,8 +3,12 @@
 Arrivals are trafficjax's own: the episode key of ``rollout.seed_keys`` is split as in
 ``rollout.make_episode``, the knots drawn with ``Demand.sample`` and the per-step arrivals taken
 from ``rollout.interval_arrivals`` (the fluid rate, or the same Poisson draws). They are cut into
-one ``<flow>`` per origin and control interval whose ``number`` is the rounded cumulative count,
-so SUMO is offered the vehicles the macroscopic models see, within one vehicle per interval.
+one ``<flow>`` per origin, route and control interval whose ``number`` is the rounded cumulative
+count, so SUMO is offered the vehicles the macroscopic models see, within one vehicle per interval.
+An origin's vehicles are dealt to its routes (``netxml._paths``: one per destination path, share
+the product of the turning fractions on it) deterministically, each next vehicle to the route
+furthest behind its share (``route_counts``), so every route's cumulative count stays within one
+vehicle of its share; SUMO's ``<routeDistribution>`` would draw each vehicle's route at random.
 """
 
 from __future__ import annotations
@@ -78,16 +82,40 @@ def interval_counts(arrivals: np.ndarray, steps_per_interval: int) -> np.ndarray
     return np.diff(np.floor(cum[edges] + 0.5), axis=0).astype(int)
 
 
+def route_counts(counts: np.ndarray, route_origin: list[int], route_share: list[float]) -> np.ndarray:
+    """Vehicles (J, P) per control interval and route: each origin's ``counts`` (J, O) dealt out in
+    order, every vehicle to the origin's route with the largest deficit (share × vehicles dealt −
+    vehicles given, ties to the first route), so the routes of an origin sum to its count exactly."""
+    origin = np.asarray(route_origin, int)
+    share = np.asarray(route_share, np.float64)
+    out = np.zeros((counts.shape[0], origin.size), int)
+    for o in range(counts.shape[1]):
+        mine = np.flatnonzero(origin == o)
+        if mine.size == 1:
+            out[:, mine[0]] = counts[:, o]
+            continue
+        deficit = np.zeros(mine.size)
+        for j, n in enumerate(counts[:, o]):
+            for _ in range(int(n)):
+                deficit += share[mine]
+                k = int(np.argmax(deficit))
+                deficit[k] -= 1.0
+                out[j, mine[k]] += 1
+    return out
+
+
 def write_routes(
     path: Path,
     counts: np.ndarray,
     interval_s: float,
     horizon_s: float,
     routes: list[list[str]],
+    route_origin: list[int],
     driver: DriverModel,
     compliance: float,
 ) -> None:
-    """``<vType>``s (obeying and not obeying speed limits), one route per origin, the flows."""
+    """``<vType>``s (obeying and not obeying speed limits), the routes, the flows (``counts`` (J, P)
+    vehicles per control interval and route, ``route_counts``)."""
     root = ET.Element("routes")
     base = {
         "carFollowModel": driver.car_follow_model,
@@ -103,26 +131,31 @@ def write_routes(
     dist = ET.SubElement(root, "vTypeDistribution", id="tj")
     for vid, share in (("tj_obey", compliance), ("tj_free", 1.0 - compliance)):
         ET.SubElement(dist, "vType", id=vid, probability=f"{share:g}", **base)
-    for o, edges in enumerate(routes):
-        ET.SubElement(root, "route", id=f"r{o}", edges=" ".join(edges))
+    for r, edges in enumerate(routes):
+        ET.SubElement(root, "route", id=f"r{r}", edges=" ".join(edges))
     flows = []
     for j in range(counts.shape[0]):
         begin = j * interval_s
         end = min((j + 1) * interval_s, horizon_s)
-        for o in range(counts.shape[1]):
-            if counts[j, o] > 0:
-                flows.append((begin, o, end, int(counts[j, o])))
-    for begin, o, end, number in sorted(flows):
-        attrs = {"id": f"o{o}.{int(begin // interval_s)}", "type": "tj", "route": f"r{o}", "begin": f"{begin:g}"}
-        attrs |= {"end": f"{end:g}", "number": str(number)}
+        for r in range(counts.shape[1]):
+            if counts[j, r] > 0:
+                flows.append((begin, route_origin[r], r, end, int(counts[j, r])))
+    for begin, o, r, end, number in sorted(flows):
+        attrs = {"id": f"o{o}.r{r}.{int(begin // interval_s)}", "type": "tj", "route": f"r{r}"}
+        attrs |= {"begin": f"{begin:g}", "end": f"{end:g}", "number": str(number)}
         ET.SubElement(root, "flow", attrs, departLane="best", departSpeed="max", departPos="base")
     ET.indent(root)
     ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
 
 
 def origin_of(vehicle_id: str) -> int:
-    """Origin index of a vehicle of ``write_routes``'s flows (ids ``o{origin}.{interval}.{n}``)."""
+    """Origin index of a vehicle of ``write_routes``'s flows (ids ``o{origin}.r{route}.{interval}.{n}``)."""
     return int(vehicle_id[1 : vehicle_id.index(".")])
+
+
+def route_of(vehicle_id: str) -> int:
+    """Route index (``Layout.routes``) of a vehicle of ``write_routes``'s flows."""
+    return int(vehicle_id.split(".", 2)[1][1:])
 
 
 def check_compliance(compliance: float) -> float:

@@ -19,7 +19,7 @@ import numpy as np
 from trafficjax.errors import ConfigError
 from trafficjax.scenario.load import Scenario, load_scenario
 from trafficjax.sumo import sumo_binary
-from trafficjax.sumo.demand import DriverModel, episode_arrivals, interval_counts, write_routes
+from trafficjax.sumo.demand import DriverModel, episode_arrivals, interval_counts, route_counts, write_routes
 from trafficjax.sumo.measures import free_flow_time, measures_from_outputs
 from trafficjax.sumo.netxml import Layout, build_plain_xml
 
@@ -36,6 +36,7 @@ class Export:
     routes: Path
     layout: Layout
     counts: np.ndarray  # (J, O) vehicles offered per control interval and origin
+    route_counts: np.ndarray  # (J, P) ... and route (``layout.routes``)
     driver: DriverModel
     horizon_s: float
     step_length_s: float
@@ -43,7 +44,7 @@ class Export:
     def measures(self, tripinfo: Path, summary: Path) -> dict[str, float]:
         """The measures of this export's run from its tripinfo and summary outputs."""
         lay = self.layout
-        free_time = free_flow_time(lay.origin_routes, lay.edge_length_m, lay.edge_free_mps)
+        free_time = free_flow_time(lay.routes, lay.edge_length_m, lay.edge_free_mps)
         return measures_from_outputs(tripinfo, summary, self.step_length_s, free_time)
 
 
@@ -143,13 +144,16 @@ def export(
     _netconvert(plain, net_file, out / "netconvert.log")
     arrivals = episode_arrivals(sc, demand, seed, episode, horizon)
     counts = interval_counts(arrivals, net.sim.steps_per_interval)
+    per_route = route_counts(counts, layout.route_origin, layout.route_share)
     routes = out / "routes.rou.xml"
-    write_routes(routes, counts, net.sim.control_interval_s, horizon, layout.origin_routes, driver, compliance)
+    interval = net.sim.control_interval_s
+    write_routes(routes, per_route, interval, horizon, layout.routes, layout.route_origin, driver, compliance)
     _detectors(out / "detectors.add.xml", sc, layout, net.sim.control_interval_s)
     names = {"net": net_file.name, "routes": routes.name, "additional": "detectors.add.xml"}
     config = out / "scenario.sumocfg"
     _sumocfg(config, names, horizon, step_length_s)
     meta = {"scenario": sc.name, "seed": seed, "episode": episode, "demand": demand or sc.spec.demand.default}
     meta |= {"driver": dataclasses.asdict(driver), "layout": dataclasses.asdict(layout), "counts": counts.tolist()}
+    meta["route_counts"] = per_route.tolist()
     (out / "trafficjax.json").write_text(json.dumps(meta, indent=1))
-    return Export(out, config, net_file, routes, layout, counts, driver, horizon, step_length_s)
+    return Export(out, config, net_file, routes, layout, counts, per_route, driver, horizon, step_length_s)

@@ -75,8 +75,7 @@ class _Cells:
         self.lib = libsumo
         self.cell_of: dict[str, int] = {}
         for e in libsumo.edge.getIDList():
-            node = e[1:].rsplit("_", 1)[0] if e.startswith(":") else None
-            cell = edge_cell.get(e) if node is None else ex.layout.node_cell.get(node)
+            cell = edge_cell.get(_leads_to(libsumo, e))
             if cell is not None:
                 self.cell_of[e] = cell
                 libsumo.edge.subscribe(e, [libsumo.LAST_STEP_VEHICLE_ID_LIST, libsumo.LAST_STEP_MEAN_SPEED])
@@ -112,6 +111,13 @@ class _Cells:
 
     def vehicles(self) -> np.ndarray:
         return np.array([len(x) for x in self.ids], np.float64)
+
+
+def _leads_to(libsumo, edge: str) -> str:
+    """The edge itself, or for a junction-internal edge (``:node_k``) the edge its lanes lead into."""
+    while edge.startswith(":"):
+        edge = libsumo.lane.getLinks(f"{edge}_0")[0][0].rsplit("_", 1)[0]
+    return edge
 
 
 def _signal_states(control: Control, t_s: float, saturation_vph: np.ndarray, lanes: list[int]) -> list[bool]:

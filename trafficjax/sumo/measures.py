@@ -100,8 +100,8 @@ def measures_from_outputs(
 
 
 def free_flow_time(routes: list[list[str]], edge_length_m: dict, edge_free_mps: dict) -> Callable[[str, float], float]:
-    """``free_time_s(vehicle_id, distance_m)`` along each origin's route (ids of ``demand.write_routes``)."""
-    from trafficjax.sumo.demand import origin_of
+    """``free_time_s(vehicle_id, distance_m)`` along each vehicle's route (ids of ``demand.write_routes``)."""
+    from trafficjax.sumo.demand import route_of
 
     tables = []
     for route in routes:
@@ -110,7 +110,7 @@ def free_flow_time(routes: list[list[str]], edge_length_m: dict, edge_free_mps: 
         tables.append((np.concatenate([[0.0], np.cumsum(lengths)]), np.concatenate([[0.0], np.cumsum(times)])))
 
     def free_time_s(vehicle_id: str, distance_m: float) -> float:
-        dist, time = tables[origin_of(vehicle_id)]
+        dist, time = tables[route_of(vehicle_id)]
         return float(np.interp(distance_m, dist, time))
 
     return free_time_s

@@ -3,10 +3,14 @@
 Every CTM cell becomes one SUMO edge (same lanes, length and speed), so the controllers' per-cell
 ``Observation`` is read straight off SUMO's edges. Spec nodes become junctions: a merge with a
 ``minor`` on-ramp is a *priority* junction (the mainline keeps its priority, the ramp yields, which
-is SUMO's gap acceptance); a merge without one is a *zipper* (vehicles take turns). A signalled
+is SUMO's gap acceptance); a merge without one is a *zipper* (vehicles take turns); a diverge is a
+priority junction whose first output continues on the input's left lanes and whose other outputs
+(off-ramps) leave from its right lanes. Vehicles follow routes: every path from an origin to a
+destination, offered the product of the turning fractions along it (Daganzo 1995's FIFO diverge
+splits a node's flow by them; ``demand.route_counts``). A signalled
 link ends at its own traffic-light node 2 m before the junction it feeds; the 2 m connector edge
 belongs to the link's last cell. Geometry is laid out backwards from the destinations (ramps join
-at 20°); lengths are given explicitly, so geometry only shapes the junctions.
+at 20°, off-ramps leave at 20° to the right); lengths are given explicitly, so geometry only shapes the junctions.
 """
 
 from __future__ import annotations
@@ -31,8 +35,9 @@ class Layout:
     """How cells, origins and signals map onto SUMO ids (JSON-ready; C cells, O origins, R signals)."""
 
     cell_edges: list[list[str]]  # (C,) SUMO edges of each cell, upstream first
-    node_cell: dict[str, int]  # SUMO junction -> cell its internal lanes lead into
-    origin_routes: list[list[str]]  # (O,) edges from each origin to its destination
+    routes: list[list[str]]  # (P,) edges of every path from an origin to a destination
+    route_origin: list[int]  # (P,) origin of each route
+    route_share: list[float]  # (P,) share of its origin's vehicles: product of the turning fractions on it
     signal_tls: list[str]  # (R,) traffic-light id of each ramp signal
     signal_lanes: list[int]  # (R,) lanes (= controlled links) of each signal
     link_edges: dict[str, list[str]]  # scenario link -> its edges (connector included)
@@ -54,38 +59,50 @@ def check_exportable(scenario: Scenario) -> None:
                 source=scenario.source,
                 field=f"destinations[{i}].capacity_vph",
             )
-    for n, node in enumerate(spec.nodes):
-        if len(node.to) > 1:
-            raise ScenarioError(
-                "the SUMO export handles merges and 1→1 nodes, not diverges (turning fractions need "
-                "route choice); drop the diverge or split the scenario per destination",
-                source=scenario.source,
-                field=f"nodes[{n}]",
-            )
 
 
 def _layout_geometry(scenario: Scenario) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(start point, unit direction) of every link, placed backwards from the destinations."""
+    """(start point, unit direction) of every link: the destinations' links end on the y axis, and
+    from every placed link its node's other links are placed in turn (major input and first output
+    straight on, the others turned by 20° each)."""
     spec = scenario.spec
     links = {lk.id: lk for lk in spec.links}
-    feeding = {lid: node for node in spec.nodes for lid in node.to}
+    node_at = {lid: node for node in spec.nodes for lid in node.to}  # the node a link starts at
+    node_at |= {(lid, "end"): node for node in spec.nodes for lid in node.from_}  # ... and ends at
     placed: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    todo: list[str] = []
 
-    def place(lid: str, end: np.ndarray, direction: np.ndarray):
-        start = end - links[lid].length_m * direction
-        placed[lid] = (start, direction)
-        node = feeding.get(lid)
-        if node is None:
-            return
-        major = next(x for x in node.from_ if x != node.minor)
-        for k, src in enumerate([major] + [x for x in node.from_ if x != major]):
-            a = -math.radians(RAMP_ANGLE_DEG) * k
-            rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-            place(src, start, rot @ direction)
+    def put(lid: str, start: np.ndarray, direction: np.ndarray):
+        if lid not in placed:
+            placed[lid] = (start, direction)
+            todo.append(lid)
+
+    def turned(direction: np.ndarray, k: int) -> np.ndarray:
+        a = -math.radians(RAMP_ANGLE_DEG) * k
+        return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ direction
 
     for i, d in enumerate(spec.destinations):
-        place(d.link, np.array([0.0, -2000.0 * i]), np.array([1.0, 0.0]))
+        put(d.link, np.array([-links[d.link].length_m, -2000.0 * i]), np.array([1.0, 0.0]))
+        while todo:
+            lid = todo.pop()
+            start, direction = placed[lid]
+            ends = [(node_at.get(lid), start), (node_at.get((lid, "end")), start + links[lid].length_m * direction)]
+            for node, at in ends:
+                if node is None:
+                    continue
+                k = node.to.index(lid) if at is start else _inputs(node).index(lid)
+                axis = turned(direction, -k)  # the node's straight-on direction
+                for m, src in enumerate(_inputs(node)):
+                    put(src, at - links[src].length_m * turned(axis, m), turned(axis, m))
+                for m, dst in enumerate(node.to):
+                    put(dst, at, turned(axis, m))
     return placed
+
+
+def _inputs(node) -> list[str]:
+    """A node's inputs, the major stream first."""
+    major = next(x for x in node.from_ if x != node.minor)
+    return [major] + [x for x in node.from_ if x != major]
 
 
 def _lane_map(n_in: int, n_out: int, major: bool) -> list[tuple[int, int]]:
@@ -94,6 +111,35 @@ def _lane_map(n_in: int, n_out: int, major: bool) -> list[tuple[int, int]]:
     if not major:
         return [(j, min(j, n_out - 1)) for j in range(n_in)]
     return [(i, n_out - n_in + i) for i in range(n_in) if n_out - n_in + i >= 0]
+
+
+def _node_lanes(node, links: dict) -> list[tuple[str, str, list[tuple[int, int]]]]:
+    """(input, output, lane pairs) of a node's connections: merges and 1→1 nodes join every input to
+    the one output; a diverge's first output continues on the input's left lanes (``_lane_map``), the
+    others (off-ramps) leave from its right lanes, lane j to lane j."""
+    if len(node.to) == 1:
+        major = _inputs(node)[0]
+        out = node.to[0]
+        return [(src, out, _lane_map(links[src].lanes, links[out].lanes, src == major)) for src in node.from_]
+    src, n_in = node.from_[0], links[node.from_[0]].lanes
+    main = node.to[0]
+    ramps = [(src, dst, [(j, j) for j in range(min(n_in, links[dst].lanes))]) for dst in node.to[1:]]
+    return [(src, main, _lane_map(n_in, links[main].lanes, True)), *ramps]
+
+
+def _paths(spec, link: str) -> list[tuple[list[str], float]]:
+    """Every path of links from ``link`` to a destination, with the product of the turning
+    fractions along it (networks are acyclic: ``scenario.compile`` refuses cycles)."""
+    node = next((n for n in spec.nodes if link in n.from_), None)
+    if node is None:
+        return [([link], 1.0)]
+    shares = node.turning or [1.0]
+    return [
+        ([link, *rest], beta * share)
+        for dst, beta in zip(node.to, shares, strict=True)
+        if beta > 0
+        for rest, share in _paths(spec, dst)
+    ]
 
 
 def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: float) -> tuple[Layout, dict]:
@@ -123,7 +169,6 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
         add_node(f"n{n}", geometry[node.to[0]][0], kind)
 
     cell_edges: list[list[str]] = [[] for _ in range(topo.n_cells)]
-    node_cell: dict[str, int] = {}
     link_edges: dict[str, list[str]] = {}
     edge_speed: dict[str, float] = {}
     edge_free: dict[str, float] = {}
@@ -153,7 +198,6 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
             edge_free[eid] = lk.free_speed_kmh / 3.6
             edge_length[eid] = length
             if k > 0:
-                node_cell[ids[k]] = int(c)
                 for lane in range(lk.lanes):
                     ET.SubElement(
                         cons,
@@ -171,22 +215,16 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
             edge_speed[eid] = speed
             edge_free[eid] = lk.free_speed_kmh / 3.6
             edge_length[eid] = CONNECTOR_M
-            node_cell[f"{lid}.sig"] = int(cells[-1])
             for lane in range(lk.lanes):
                 ET.SubElement(cons, "connection", {"from": last, "to": eid, "fromLane": str(lane)}, toLane=str(lane))
     for lid in topo.link_ids:  # the end of the last cell
         end = node_of_end.get(lid)
         if end is None:
             add_node(f"{lid}.end", geometry[lid][0] + links[lid].length_m * geometry[lid][1], "dead_end")
-    for n, node in enumerate(spec.nodes):
-        out_lid = node.to[0]
-        node_cell[f"n{n}"] = int(topo.link_cells(out_lid)[0])
-        major = next(x for x in node.from_ if x != node.minor)
-        for src in node.from_:
-            last = link_edges[src][-1]
-            pairs = _lane_map(links[src].lanes, links[out_lid].lanes, src == major)
+    for node in spec.nodes:
+        for src, dst, pairs in _node_lanes(node, links):
             for a, b in pairs:
-                attrs = {"from": last, "to": f"{out_lid}.0", "fromLane": str(a), "toLane": str(b)}
+                attrs = {"from": link_edges[src][-1], "to": f"{dst}.0", "fromLane": str(a), "toLane": str(b)}
                 ET.SubElement(cons, "connection", attrs)
 
     tll = ET.Element("tlLogics")
@@ -200,20 +238,17 @@ def build_plain_xml(scenario: Scenario, net: Network, out: Path, horizon_s: floa
         ET.indent(root)
         paths[name] = out / f"net.{name}.xml"
         ET.ElementTree(root).write(paths[name], encoding="utf-8", xml_declaration=True)
-    routes = []
-    for o in spec.origins:
-        route, lid = [], o.link
-        while True:
-            route.extend(link_edges[lid])
-            nxt = [node.to[0] for node in spec.nodes if lid in node.from_]
-            if not nxt:
-                break
-            lid = nxt[0]
-        routes.append(route)
+    routes, route_origin, route_share = [], [], []
+    for o, origin in enumerate(spec.origins):
+        for links_on, share in _paths(spec, origin.link):
+            routes.append([e for lid in links_on for e in link_edges[lid]])
+            route_origin.append(o)
+            route_share.append(share)
     layout = Layout(
         cell_edges=cell_edges,
-        node_cell=node_cell,
-        origin_routes=routes,
+        routes=routes,
+        route_origin=route_origin,
+        route_share=route_share,
         signal_tls=[f"{lid}.sig" for lid in spec.signals],
         signal_lanes=signal_lanes,
         link_edges=link_edges,
