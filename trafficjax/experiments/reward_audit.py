@@ -1,12 +1,14 @@
 """Does a reward rank policies as the network measures do? Returns of constant speed-limit policies.
 
-    python -m trafficjax.experiments.reward_audit [--reward study|throughput] [--seeds 5]
+    python -m trafficjax.experiments.reward_audit [--scenario mainz_a60] [--reward study|throughput]
+        [--exit-weight 1] [--seeds 5]
 
 Each policy holds one speed-set index per super-segment for the whole episode; every policy runs
 the same seeds (demand draws). A reward whose best constant policy is not the one with the most
 vehicles arrived cannot lead an exact optimiser (a DQN included) to the throughput gain: on
-``mainz_a60`` this is why the study's reward misses the +6 % of 30 km/h on ``s07_bottleneck``
-(docs/rl.md).
+``mainz_a60_estimated`` (the corridor before its calibration) this is why the study's reward
+misses the +6 % of 30 km/h on ``s07_bottleneck``; the calibrated ``mainz_a60`` has no such gain
+(docs/rl.md, ``experiments.headroom``).
 """
 
 from __future__ import annotations
@@ -64,16 +66,21 @@ def main() -> None:
     from trafficjax.dqn.config import REGIMES, REWARDS
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="mainz_a60", help="a scenario with the mainz super-segments")
     parser.add_argument("--reward", default="study", choices=sorted(REWARDS))
+    parser.add_argument("--exit-weight", type=float, help="β_x of the throughput reward (default: the reward's)")
     parser.add_argument("--seeds", type=int, default=5)
     args = parser.parse_args()
+    reward = dict(REWARDS[args.reward])
+    if args.exit_weight is not None:
+        reward["exit_weight"] = args.exit_weight
     src = REGIMES["src"]
     config = EnvConfig(
-        scenario="mainz_a60",
+        scenario=args.scenario,
         demand=src["demand"],
         speeds_kmh=src["speeds_kmh"],
         horizon_s=src["horizon_s"],
-        **REWARDS[args.reward],
+        **reward,
     )
     env = SuperSegmentEnv(config)
     g, top, fast = env.n_segments, env.n_actions - 1, config.speeds_kmh[-1]
@@ -81,7 +88,7 @@ def main() -> None:
     policies = {f"all {v:g} km/h": [i] * g for i, v in enumerate(config.speeds_kmh)}
     for i, v in enumerate(config.speeds_kmh[:-1]):
         policies[f"s07 {v:g}, rest {fast:g}"] = [i if j == bottleneck else top for j in range(g)]
-    print(f"reward {args.reward!r}, mainz_a60 SRC, {args.seeds} seeds")
+    print(f"reward {args.reward!r}, {args.scenario} SRC, {args.seeds} seeds")
     print("| policy | return | VEHARR | DELAYAVG s |\n|---|---|---|---|")
     for row in constant_policy_returns(config, policies, args.seeds):
         print(f"| {row['policy']} | {row['return']:.1f} | {row['VEHARR']:.1f} | {row['DELAYAVG']:.1f} |")
