@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import common  # noqa: E402
 
-SCENARIO = "mainz_a60"
+SCENARIO = "mainz_a60"  # the default; --scenario another (e.g. mainz_a60_estimated, the pre-calibration corridor)
 ITEMS = ("engine", "bare", "engine-2dev", "engine-vmap", "spread-on", "spread-off")
 DEFAULT_ITEMS = ITEMS[:4]
 
@@ -45,7 +45,7 @@ def _rollout(item: str, horizon_s: float):
     return batched_rollout(model, no_control(), horizon_s)
 
 
-def worker(item: str, batch: int, horizon_s: float, reps: int) -> dict:
+def worker(item: str, batch: int, horizon_s: float, reps: int, scenario_name: str = SCENARIO) -> dict:
     """Time one item in this process (called through ``common.run_worker``)."""
     import jax
     import numpy as np
@@ -56,7 +56,7 @@ def worker(item: str, batch: int, horizon_s: float, reps: int) -> dict:
     devices = 2 if item == "engine-2dev" else 1
     if jax.local_device_count() != devices:
         raise RuntimeError(f"{item} needs {devices} devices, found {jax.local_device_count()}")
-    scenario = load_scenario(SCENARIO)
+    scenario = load_scenario(scenario_name)
     net, demand = scenario.network, scenario.demand()
     if item.startswith("spread-"):
         import dataclasses
@@ -111,7 +111,7 @@ def _merge(runs: list[dict]) -> dict:
     }
 
 
-def run_all(batches, items, rounds: int, reps: int, horizon_s: float) -> list[dict]:
+def run_all(batches, items, rounds: int, reps: int, horizon_s: float, scenario: str = SCENARIO) -> list[dict]:
     plan = [(item, b) for b in batches for item in items if not (item == "engine-2dev" and b % 2)]
     runs: dict[tuple[str, int], list[dict]] = {key: [] for key in plan}
     script = Path(__file__).resolve()
@@ -119,6 +119,7 @@ def run_all(batches, items, rounds: int, reps: int, horizon_s: float) -> list[di
         for item, b in plan if r % 2 == 0 else plan[::-1]:  # alternate the order between rounds
             env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"} if item == "engine-2dev" else {}
             args = ["--worker", item, "--batches", str(b), "--horizon", str(horizon_s), "--reps", str(reps)]
+            args += ["--scenario", scenario]
             result = common.run_worker(script, args, env=env)
             runs[(item, b)].append(result)
             print(f"  round {r + 1}: {item:12s} B={b:<5d} {b / result['median_s']:10.1f} episodes/s", flush=True)
@@ -178,22 +179,23 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=2, help="processes per item, in alternating order")
     parser.add_argument("--reps", type=int, default=5, help="timed calls per process (at least)")
     parser.add_argument("--horizon", type=float, default=2500.0, help="episode length (s)")
+    parser.add_argument("--scenario", default=SCENARIO, help="a built-in scenario or a scenario file")
     parser.add_argument("--out", type=Path, default=common.RESULTS_DIR / "ctm.json")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: 120 s, 1 round, batches 1 and 8 unless given")
     parser.add_argument("--worker", choices=ITEMS, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        common.emit(worker(args.worker, args.batches[0], args.horizon, args.reps))
+        common.emit(worker(args.worker, args.batches[0], args.horizon, args.reps, args.scenario))
         return 0
     if args.quick:
         args.batches = [1, 8] if args.batches == parser.get_default("batches") else args.batches
         args.horizon, args.rounds, args.reps = 120.0, 1, 2
     machine = common.machine_info()
-    print(f"{SCENARIO}, {args.horizon:g} s, no control · {machine['cpu']} · {machine['cores']} cores", flush=True)
-    rows = run_all(args.batches, args.items, args.rounds, args.reps, args.horizon)
+    print(f"{args.scenario}, {args.horizon:g} s, no control · {machine['cpu']} · {machine['cores']} cores", flush=True)
+    rows = run_all(args.batches, args.items, args.rounds, args.reps, args.horizon, args.scenario)
     payload = {
         "benchmark": "ctm",
-        "scenario": SCENARIO,
+        "scenario": args.scenario,
         "command": "python benchmarks/bench_ctm.py " + " ".join(sys.argv[1:] if argv is None else argv),
         "machine": machine,
         "load_average_end": common.load_average(),
