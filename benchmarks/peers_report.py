@@ -3,6 +3,8 @@ with the issues' targets, and the Markdown tables of results/peers.md."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from benchmarks import common
 
 SYM_METANET = ("sym-metanet-loop", "sym-metanet-mapaccum", "sym-metanet-map")
@@ -73,88 +75,71 @@ def _measure(r: dict, name: str, spec: str) -> str:
     return format(r["measures"][name], spec) if name in r.get("measures", {}) else "–"
 
 
-def _corridor_table(rows: list[dict]) -> str:
-    headers = ["engine", "batch", "cells", "horizon (s)", "episodes/s", "cell-updates/s", "compile (s)"]
-    headers += ["peak RSS (MiB)", "VEHARR", "TTS (veh·h)"]
-    return common.markdown_table(
-        headers,
-        [
-            [
-                r["item"] + ("" if r.get("scale", 1) == 1 else f" ×{r['scale']}"),
-                r["batch"],
-                r.get("cells", "–"),
-                f"{r['horizon_s']:g}" if r.get("horizon_s") else "scenario's",
-                _cell(r, "episodes_per_s", ",.1f" if r["episodes_per_s"] >= 10 else ".3g"),
-                _cell(r, "cell_updates_per_s", ".3g"),
-                _cell(r, "compile_s", ".1f"),
-                _cell(r, "peak_rss_mb", ",.0f"),
-                _measure(r, "VEHARR", ".1f"),
-                _measure(r, "TTS", ".2f"),
-            ]
-            for r in rows
-        ],
-    )
+def _table(columns: list[tuple[str, Callable[[dict], object]]]) -> Callable[[list[dict]], str]:
+    """A Markdown table of rows, one (header, cell of a row) pair per column."""
+    headers = [header for header, _ in columns]
+    return lambda rows: common.markdown_table(headers, [[cell(r) for _, cell in columns] for r in rows])
 
 
-def _metanet_table(rows: list[dict]) -> str:
-    headers = ["engine", "batch", "segments", "steps", "episodes/s", "episodes per CPU-s", "compile or build (s)"]
-    return common.markdown_table(
-        [*headers, "peak RSS (MiB)", "TTS (veh·h)"],
-        [
-            [
-                "trafficjax" if r["item"] == "metanet" else r["item"],
-                r["batch"],
-                r["cells"],
-                r["steps"],
-                _cell(r, "episodes_per_s", ",.1f"),
-                _cell(r, "episodes_per_cpu_s", ",.1f"),
-                _cell(r, "compile_s", ".1f"),
-                _cell(r, "peak_rss_mb", ",.0f"),
-                _measure(r, "TTS", ".3f"),
-            ]
-            for r in rows
-        ],
-    )
+def _measured(key: str, spec: str):
+    return lambda r: _cell(r, key, spec)
 
 
-def _gradient_table(rows: list[dict]) -> str:
-    headers = ["engine", "horizon (s)", "call (ms)", "calls/s", "compile (s)", "peak RSS (MiB)", "TTS (veh·h)"]
-    return common.markdown_table(
-        [*headers, "dTTS/d(demand scale) (veh·h)"],
-        [
-            [
-                r["item"].removesuffix("-grad"),
-                f"{r['horizon_s']:g}",
-                f"{1e3 * r['median_s']:.2f}",
-                _cell(r, "episodes_per_s", ",.1f"),
-                _cell(r, "compile_s", ".1f"),
-                _cell(r, "peak_rss_mb", ",.0f"),
-                _measure(r, "TTS", ".2f"),
-                _measure(r, "dTTS_dscale", ".1f"),
-            ]
-            for r in rows
-        ],
-    )
+def _reported(name: str, spec: str):
+    return lambda r: _measure(r, name, spec)
 
 
-def _dqn_table(rows: list[dict]) -> str:
-    headers = ["envs", "updates/step", "devices", "compile (s)", "episode (s)", "control steps/s"]
-    return common.markdown_table(
-        [*headers, "gradient steps/s", "peak RSS (MiB)"],
-        [
-            [
-                r["batch"],
-                r["updates_per_step"],
-                r["devices"],
-                _cell(r, "compile_s", ".1f"),
-                _cell(r, "median_s", ".3f"),
-                _cell(r, "control_steps_per_s", ",.0f"),
-                _cell(r, "gradient_steps_per_s", ",.1f"),
-                _cell(r, "peak_rss_mb", ",.0f"),
-            ]
-            for r in rows
-        ],
-    )
+_corridor_table = _table(
+    [
+        ("engine", lambda r: r["item"] + ("" if r.get("scale", 1) == 1 else f" ×{r['scale']}")),
+        ("batch", lambda r: r["batch"]),
+        ("cells", lambda r: r.get("cells", "–")),
+        ("horizon (s)", lambda r: f"{r['horizon_s']:g}" if r.get("horizon_s") else "scenario's"),
+        ("episodes/s", lambda r: _cell(r, "episodes_per_s", ",.1f" if r["episodes_per_s"] >= 10 else ".3g")),
+        ("cell-updates/s", _measured("cell_updates_per_s", ".3g")),
+        ("compile (s)", _measured("compile_s", ".1f")),
+        ("peak RSS (MiB)", _measured("peak_rss_mb", ",.0f")),
+        ("VEHARR", _reported("VEHARR", ".1f")),
+        ("TTS (veh·h)", _reported("TTS", ".2f")),
+    ]
+)
+_metanet_table = _table(
+    [
+        ("engine", lambda r: "trafficjax" if r["item"] == "metanet" else r["item"]),
+        ("batch", lambda r: r["batch"]),
+        ("segments", lambda r: r["cells"]),
+        ("steps", lambda r: r["steps"]),
+        ("episodes/s", _measured("episodes_per_s", ",.1f")),
+        ("episodes per CPU-s", _measured("episodes_per_cpu_s", ",.1f")),
+        ("compile or build (s)", _measured("compile_s", ".1f")),
+        ("peak RSS (MiB)", _measured("peak_rss_mb", ",.0f")),
+        ("TTS (veh·h)", _reported("TTS", ".3f")),
+    ]
+)
+_gradient_table = _table(
+    [
+        ("engine", lambda r: r["item"].removesuffix("-grad")),
+        ("horizon (s)", lambda r: f"{r['horizon_s']:g}"),
+        ("call (ms)", lambda r: f"{1e3 * r['median_s']:.2f}"),
+        ("calls/s", _measured("episodes_per_s", ",.1f")),
+        ("compile (s)", _measured("compile_s", ".1f")),
+        ("peak RSS (MiB)", _measured("peak_rss_mb", ",.0f")),
+        ("TTS (veh·h)", _reported("TTS", ".2f")),
+        ("dTTS/d(demand scale) (veh·h)", _reported("dTTS_dscale", ".1f")),
+    ]
+)
+_dqn_table = _table(
+    [
+        ("envs", lambda r: r["batch"]),
+        ("updates/step", lambda r: r["updates_per_step"]),
+        ("devices", lambda r: r["devices"]),
+        ("compile (s)", _measured("compile_s", ".1f")),
+        ("episode (s)", _measured("median_s", ".3f")),
+        ("control steps/s", _measured("control_steps_per_s", ",.0f")),
+        ("gradient steps/s", _measured("gradient_steps_per_s", ",.1f")),
+        ("peak RSS (MiB)", _measured("peak_rss_mb", ",.0f")),
+    ]
+)
 
 
 def _target(x: dict) -> str:
