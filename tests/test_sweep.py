@@ -122,8 +122,8 @@ def test_shipped_sweep_files_load():
 # --- with Ray --------------------------------------------------------------------------------
 
 
-def _sweep_cli(*args: str, **popen) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+def _sweep_cli(*args: str, env: dict | None = None, **popen) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
     cmd = [sys.executable, "-m", "trafficjax.cli", "sweep", *args]
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **popen)
 
@@ -154,8 +154,7 @@ def test_two_trial_sweep_matches_simulate(smoke_run):
     rows = _table(out)
     assert [r["controller"] for r in rows] == ["no-control", "fixed-speed:60"]
     records = [json.loads(p.read_text()) for p in sorted(out.glob("t*/measures.json"))]
-    assert [r["jax_devices"] for r in records] == [1, 1]
-    assert records[0]["pid"] != records[1]["pid"]  # each trial in its own process
+    assert [r["jax_devices"] for r in records] == [1, 1]  # one device per trial CPU, reused worker or not
     for row in rows:
         direct = simulate("single_segment", controller=row["controller"], seeds=4, horizon_s=600)
         for name in ("VEHARR", "TTS", "DELAYAVG"):
@@ -207,7 +206,8 @@ def test_a_crashed_trial_is_rerun(smoke_run, tmp_path):
     data["trial"].update(max_concurrent=1, retries=1)
     sweep_file, out = tmp_path / "retry.yaml", tmp_path / "out"
     sweep_file.write_text(yaml.safe_dump(data))
-    driver = _sweep_cli(str(sweep_file), "--out", str(out))
+    # without the compile cache the second trial compiles its own program: it runs long enough to be caught
+    driver = _sweep_cli(str(sweep_file), "--out", str(out), env={"TRAFFICJAX_NO_COMPILE_CACHE": "1"})
     log = out / "t001-controller=fixed-speed_60" / "log.txt"
     deadline, worker = time.monotonic() + 240, None
     while worker is None and driver.poll() is None and time.monotonic() < deadline:

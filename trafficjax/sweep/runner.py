@@ -8,6 +8,7 @@ off; with one it joins that cluster. Tune's state lives in ``OUT/tune`` (``Tuner
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -36,12 +37,31 @@ def import_ray(local: bool = True):
     return ray, tune
 
 
-def run_trial(config: dict, *, sweep: Sweep, out: str) -> None:
-    """Tune's function trainable: one trial, in a worker process of its own.
+@contextlib.contextmanager
+def _output_to(log):
+    """Standard output and error of this process (the job's prints, progress bars and XLA's
+    logs) go to ``log`` within the block, and back afterwards (the worker runs the next trial)."""
+    sys.stdout.flush(), sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    os.dup2(log.fileno(), 1)
+    os.dup2(log.fileno(), 2)
+    try:
+        yield
+    finally:
+        sys.stdout.flush(), sys.stderr.flush()
+        for fd, copy in zip((1, 2), saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
 
-    The worker's JAX gets one CPU device per CPU the trial was given (JAX fixes that count when
-    it starts, which is why every trial needs a fresh process). A trial that already left its
-    record (finished before the driver was killed) reports it again instead of rerunning.
+
+def run_trial(config: dict, *, sweep: Sweep, out: str) -> None:
+    """Tune's function trainable: one trial in a Ray worker process.
+
+    The worker's JAX gets one CPU device per CPU the trial was given. JAX fixes that count when
+    it starts, and every trial of a sweep has the same ``trial.cpus``, so Tune reuses a worker
+    for the next trial (``reuse_actors``): no new process, no second import of Ray and JAX, and
+    programs compiled for an earlier trial are reused. A trial that already left its record
+    (finished before the driver was killed) reports it again instead of rerunning.
     """
     from ray import tune
 
@@ -52,17 +72,14 @@ def run_trial(config: dict, *, sweep: Sweep, out: str) -> None:
     devices = use_cpu_cores(cpus)
     enable_compile_cache()  # as the command line does (TRAFFICJAX_NO_COMPILE_CACHE=1 turns it off)
     if devices != cpus:
-        raise RuntimeError(f"this trial's JAX has {devices} devices, not {cpus}: its worker process was reused")
+        raise RuntimeError(f"this trial's JAX has {devices} devices, not {cpus}: its worker started with another count")
     trial = sweep.trials()[config["index"]]
     out = Path(out)
     record = results.read_trial(out, trial)
     if record is None:
         folder = out / trial.name
         folder.mkdir(parents=True, exist_ok=True)
-        with (folder / "log.txt").open("a") as log:
-            sys.stdout.flush(), sys.stderr.flush()
-            os.dup2(log.fileno(), 1)  # the job's prints, progress bars and XLA logs; the process ends with the trial
-            os.dup2(log.fileno(), 2)
+        with (folder / "log.txt").open("a") as log, _output_to(log):
             start, cpu = time.time(), time.process_time()
             measures = run_job(sweep.spec.job, sweep.job_args(trial), folder, sweep.spec.evaluate)
             record = {
@@ -156,7 +173,7 @@ def run_sweep(sweep: Sweep, out: str | Path, *, address: str | None = None, resu
             tuner = tune.Tuner(
                 trainable,
                 param_space={"index": tune.grid_search(list(range(len(sweep.trials()))))},
-                tune_config=tune.TuneConfig(max_concurrent_trials=sweep.spec.trial.max_concurrent, reuse_actors=False),
+                tune_config=tune.TuneConfig(max_concurrent_trials=sweep.spec.trial.max_concurrent, reuse_actors=True),
                 run_config=tune.RunConfig(
                     name=TUNE_DIR,
                     storage_path=str(out),
