@@ -168,9 +168,11 @@ def _equal(a, b) -> bool:
     return np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
 
 
-def scenario_args(args: dict[str, Any], folder: Path | None) -> dict[str, Any]:
+def scenario_args(args: dict[str, Any], folder: Path | None, *, refuse_inert: bool = False) -> dict[str, Any]:
     """``args`` with its ``scenario.*`` fields applied: the patched scenario is validated and, with
-    a ``folder``, written there as ``scenario.yaml``, which the command then runs."""
+    a ``folder``, written there as ``scenario.yaml``, which the command then runs. With
+    ``refuse_inert`` (when the sweep file is checked, not in every trial) a field that changes
+    nothing the model runs is a ``ConfigError``."""
     from trafficjax.scenario.load import parse_scenario, read_scenario_data
 
     overrides = {k: v for k, v in args.items() if k.startswith(SCENARIO_PREFIX)}
@@ -182,7 +184,8 @@ def scenario_args(args: dict[str, Any], folder: Path | None) -> dict[str, Any]:
     data, source = read_scenario_data(rest["scenario"])
     patched = patch_scenario(data, overrides)
     scenario = parse_scenario(patched, f"{source} with {overrides}")
-    _refuse_inert(data, overrides, scenario, source)
+    if refuse_inert:
+        _refuse_inert(data, overrides, scenario, source)
     data = patched
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)

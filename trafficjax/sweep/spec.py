@@ -179,7 +179,7 @@ def _check_jobs(sweep: Sweep) -> None:
     if any(k.startswith(jobs.SCENARIO_PREFIX) for k in sweep.job_args(trials[0])):
         for trial in trials:
             try:
-                jobs.scenario_args(sweep.job_args(trial), None)
+                jobs.scenario_args(sweep.job_args(trial), None, refuse_inert=True)
             except (ConfigError, ScenarioError) as exc:
                 raise SweepError(str(exc), source=source, field=f"trial {trial.name}") from None
 
