@@ -23,6 +23,7 @@ feedback policy choosing from the same set can gain on them (docs/rl.md).
 from __future__ import annotations
 
 import argparse
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -60,18 +61,25 @@ def schedule_measures(
 ) -> dict[str, np.ndarray]:
     """Measures (P, seeds) of P schedules (P, T, G) km/h, each over the same ``seeds`` episodes;
     ``capacity_drop=False`` sets the drop ε to 0 at every node."""
+    run, shape = _schedule_runner(scenario, seeds, demand, horizon_s, capacity_drop)
+    schedules = np.asarray(schedules, np.float32)
+    if schedules.ndim != 3 or schedules.shape[1:] != shape:
+        raise ConfigError(
+            f"schedules must be (P, {shape[0]}, {shape[1]}) km/h (intervals × super-segments), got {schedules.shape}"
+        )
+    return {m: np.asarray(v) for m, v in run(jnp.asarray(schedules)).items()}
+
+
+@functools.lru_cache(maxsize=8)
+def _schedule_runner(scenario: str, seeds: int, demand, horizon_s, capacity_drop: bool):
+    """The jitted run of P schedules for one set-up, and the (T, G) shape of a schedule: built
+    once per set-up, so repeated calls (the greedy search's rounds) reuse its compilation."""
     sc = load_scenario(scenario)
     model = get_model("ctm")
     net, dem = model.build_network(sc), sc.demand(demand)
     if not capacity_drop:
         net = net.replace(drop_epsilon=jnp.zeros_like(net.drop_epsilon))
     horizon = float(horizon_s if horizon_s is not None else sc.spec.simulation.horizon_s)
-    shape = (n_intervals(net, horizon), net.topo.n_groups)
-    schedules = np.asarray(schedules, np.float32)
-    if schedules.ndim != 3 or schedules.shape[1:] != shape:
-        raise ConfigError(
-            f"schedules must be (P, {shape[0]}, {shape[1]}) km/h (intervals × super-segments), got {schedules.shape}"
-        )
     keys = seed_keys(0, seeds)
 
     @jax.jit
@@ -82,7 +90,7 @@ def schedule_measures(
 
         return jax.lax.map(one, schedules)
 
-    return {m: np.asarray(v) for m, v in run(jnp.asarray(schedules)).items()}
+    return run, (n_intervals(net, horizon), net.topo.n_groups)
 
 
 def from_minute_schedules(net, speeds_kmh, starts_min, intervals: int, rest_kmh: float):
@@ -144,12 +152,11 @@ def greedy_search(scenario, speeds_kmh, *, objective="veharr", floor_pct=-0.1, r
         candidates, moves = [], []
         for g, name in enumerate(net.topo.group_ids):
             for a, b in blocks:
-                for v in speeds_kmh:
-                    if not np.all(current[a:b, g] == v):
-                        candidate = current.copy()
-                        candidate[a:b, g] = v
-                        candidates.append(candidate)
-                        moves.append(f"{name} {v:g} in min {a * minute:g}–{b * minute:g}")
+                for v in speeds_kmh:  # every move, no-ops too: the same count each round, one compilation
+                    candidate = current.copy()
+                    candidate[a:b, g] = v
+                    candidates.append(candidate)
+                    moves.append(f"{name} {v:g} in min {a * minute:g}–{b * minute:g}")
         pct = evaluate(np.stack(candidates))
         score = _score(pct, objective, floor_pct)
         i = int(np.argmin(score))
