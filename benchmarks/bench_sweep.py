@@ -6,7 +6,8 @@
 Needs the ``ray`` extra. Each round runs, in alternating order, the same 4 single-CPU
 ``simulate`` trials (mainz_a60, one controller each) as a sweep with 2 trials at once and as a
 sweep with one at a time, plus the same 4 runs as plain ``trafficjax simulate`` processes one
-after another (one JAX device each). The compilation cache is off, so every trial compiles.
+after another (one JAX device each, held to one core as a trial is). The compilation cache is
+off, so every trial compiles.
 
 - speed-up: sequential sweep wall / concurrent sweep wall (trials only, Ray start excluded);
 - Ray start: ``ray.init`` of the private local instance;
@@ -33,21 +34,21 @@ from benchmarks import common  # noqa: E402
 CONTROLLERS = ("no-control", "fixed-speed:60", "fixed-speed:45", "mtfc")
 
 
-def sweep_spec(seeds: int, concurrent: int) -> dict:
+def sweep_spec(seeds: int, concurrent: int, pin: bool) -> dict:
     return {
         "name": f"bench-{concurrent}",
         "job": "simulate",
         "args": {"scenario": "mainz_a60", "seeds": seeds},
         "search": {"grid": {"controller": list(CONTROLLERS)}},
-        "trial": {"cpus": 1, "max_concurrent": concurrent},
+        "trial": {"cpus": 1, "max_concurrent": concurrent, "pin_cores": pin},
     }
 
 
-def time_sweep(seeds: int, concurrent: int, workdir: Path) -> dict:
+def time_sweep(seeds: int, concurrent: int, pin: bool, workdir: Path) -> dict:
     from trafficjax.sweep import parse_sweep, run_sweep
 
     load = common.load_average()
-    sweep = parse_sweep(sweep_spec(seeds, concurrent))
+    sweep = parse_sweep(sweep_spec(seeds, concurrent, pin))
     done = run_sweep(sweep, workdir / f"sweep-{concurrent}-{time.time_ns()}")
     if done["failed"]:
         raise RuntimeError(f"trials failed: {done['failed']}")
@@ -55,14 +56,21 @@ def time_sweep(seeds: int, concurrent: int, workdir: Path) -> dict:
     return {"ray_start_s": done["ray_start_s"], "fit_s": done["fit_s"], "job_s": jobs, "load_average": load}
 
 
-def time_plain(seeds: int) -> dict:
-    """The 4 trials as ``trafficjax simulate`` processes, one after another, one device each."""
+def time_plain(seeds: int, pin: bool) -> dict:
+    """The 4 trials as ``trafficjax simulate`` processes, one after another, one device each
+    (and held to one core, as a pinned trial is, with ``pin``)."""
     load = common.load_average()
     env = {**os.environ, "PYTHONPATH": str(ROOT), "XLA_FLAGS": "--xla_force_host_platform_device_count=1"}
     start = time.perf_counter()
     for controller in CONTROLLERS:
         cmd = [sys.executable, "-m", "trafficjax.cli", "simulate", "mainz_a60", "--seeds", str(seeds)]
-        subprocess.run([*cmd, "--controller", controller], env=env, check=True, capture_output=True)
+        subprocess.run(
+            [*cmd, "--controller", controller],
+            env=env,
+            check=True,
+            capture_output=True,
+            preexec_fn=(lambda: os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})) if pin else None,
+        )
     return {"wall_s": time.perf_counter() - start, "load_average": load}
 
 
@@ -70,6 +78,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--seeds", type=int, default=256, help="episodes per trial (default: 256)")
+    parser.add_argument("--no-pin", action="store_true", help="trials not held to their cores (pin_cores: false)")
     parser.add_argument("--out", type=Path, default=common.RESULTS_DIR / "sweep.json")
     args = parser.parse_args()
     os.environ["TRAFFICJAX_NO_COMPILE_CACHE"] = "1"
@@ -77,8 +86,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
             order = (2, 1) if r % 2 == 0 else (1, 2)
-            entry = {str(c): time_sweep(args.seeds, c, Path(tmp)) for c in order}
-            entry["plain"] = time_plain(args.seeds)
+            entry = {str(c): time_sweep(args.seeds, c, not args.no_pin, Path(tmp)) for c in order}
+            entry["plain"] = time_plain(args.seeds, not args.no_pin)
             rounds.append(entry)
             print(
                 f"round {r}: concurrent {entry['2']['fit_s']:.1f} s, sequential {entry['1']['fit_s']:.1f} s, "
@@ -97,7 +106,14 @@ def main() -> int:
         "per_trial_overheads_s": overhead,
     }
     common.write_json(
-        args.out, {"machine": common.machine_info(), "seeds": args.seeds, "rounds": rounds, "summary": summary}
+        args.out,
+        {
+            "machine": common.machine_info(),
+            "seeds": args.seeds,
+            "pin_cores": not args.no_pin,
+            "rounds": rounds,
+            "summary": summary,
+        },
     )
     rows = [
         ["4 trials, 2 at once (s)", f"{med(e['2']['fit_s'] for e in rounds):.1f}"],

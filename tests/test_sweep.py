@@ -155,6 +155,8 @@ def test_two_trial_sweep_matches_simulate(smoke_run):
     assert [r["controller"] for r in rows] == ["no-control", "fixed-speed:60"]
     records = [json.loads(p.read_text()) for p in sorted(out.glob("t*/measures.json"))]
     assert [r["jax_devices"] for r in records] == [1, 1]  # one device per trial CPU, reused worker or not
+    held = [r["cores"] for r in records if r["cores"] is not None]  # None: every core held by other tests' trials
+    assert all(len(c) == 1 and set(c) <= os.sched_getaffinity(0) for c in held)
     for row in rows:
         direct = simulate("single_segment", controller=row["controller"], seeds=4, horizon_s=600)
         for name in ("VEHARR", "TTS", "DELAYAVG"):
@@ -264,3 +266,50 @@ def test_two_process_distributed_batch_equals_one_process(tmp_path):
     single = simulate("merge_2to1", seeds=5, horizon_s=300)
     for name, values in single.measures.items():
         assert gathered[0]["measures"][name]["values"] == pytest.approx([float(v) for v in values], rel=1e-6), name
+
+
+# --- cores (no Ray needed) -------------------------------------------------------------------
+
+
+def _claim_in_child(n: int, env: dict) -> str:
+    code = "import sys; from trafficjax.sweep.cores import claim_cores; print(claim_cores(int(sys.argv[1])))"
+    done = subprocess.run([sys.executable, "-c", code, str(n)], env=env, capture_output=True, text=True, check=True)
+    return done.stdout.strip()
+
+
+def test_a_claimed_core_is_not_given_to_another_process(tmp_path, monkeypatch):
+    from trafficjax.sweep import cores
+
+    monkeypatch.setenv("TRAFFICJAX_CORE_LOCKS", str(tmp_path))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    machine = tuple(sorted(os.sched_getaffinity(0)))
+    mine = cores.claim_cores(1)
+    try:
+        assert mine == machine[:1]
+        assert cores.claim_cores(1) == mine  # a second call keeps what is held
+        assert _claim_in_child(len(machine), env) == "None"  # one core is taken
+        if len(machine) > 1:
+            assert _claim_in_child(1, env) == str(machine[1:2])  # the lowest free one
+    finally:
+        cores.release_cores()
+    assert _claim_in_child(len(machine), env) == str(machine)  # released, and a dead child's lock too
+
+
+def test_pinning_holds_every_thread_of_the_process():
+    code = """
+import os, threading
+from trafficjax.sweep.cores import pin_process
+stop = threading.Event()
+worker = threading.Thread(target=stop.wait)
+worker.start()  # a thread that exists before the pinning
+core = min(os.sched_getaffinity(0))
+pin_process((core,))
+later = threading.Thread(target=stop.wait)
+later.start()  # and one started afterwards
+print(sorted({tuple(sorted(os.sched_getaffinity(int(t)))) for t in os.listdir("/proc/self/task")}), core)
+stop.set()
+"""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    tasks, core = out.rsplit(" ", 1)
+    assert tasks == str([(int(core),)])

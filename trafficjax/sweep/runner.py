@@ -60,15 +60,21 @@ def run_trial(config: dict, *, sweep: Sweep, out: str) -> None:
     The worker's JAX gets one CPU device per CPU the trial was given. JAX fixes that count when
     it starts, and every trial of a sweep has the same ``trial.cpus``, so Tune reuses a worker
     for the next trial (``reuse_actors``): no new process, no second import of Ray and JAX, and
-    programs compiled for an earlier trial are reused. A trial that already left its record
-    (finished before the driver was killed) reports it again instead of rerunning.
+    programs compiled for an earlier trial are reused. With ``trial.pin_cores`` the worker first
+    claims ``trial.cpus`` cores of its machine and keeps all its threads on them (``cores``), so
+    that concurrent trials do not share cores. A trial that already left its record (finished
+    before the driver was killed) reports it again instead of rerunning.
     """
     from ray import tune
 
     from trafficjax.compile_cache import enable_compile_cache
     from trafficjax.rollout import use_cpu_cores
+    from trafficjax.sweep.cores import claim_cores, pin_process
 
     cpus = sweep.spec.trial.cpus
+    pinned = claim_cores(cpus) if sweep.spec.trial.pin_cores else None
+    if pinned:  # before JAX starts in this worker, so XLA sizes its thread pool to these cores
+        pin_process(pinned)
     devices = use_cpu_cores(cpus)
     enable_compile_cache()  # as the command line does (TRAFFICJAX_NO_COMPILE_CACHE=1 turns it off)
     if devices != cpus:
@@ -92,6 +98,7 @@ def run_trial(config: dict, *, sweep: Sweep, out: str) -> None:
                 "started_unix_s": start,
                 "pid": os.getpid(),
                 "jax_devices": devices,
+                "cores": list(pinned) if pinned else None,  # None: not pinned (off, or none free)
             }
             results.write_trial(out, trial, record)
     tune.report({"done": True, "wall_s": record["wall_s"]})

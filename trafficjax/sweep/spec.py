@@ -84,6 +84,7 @@ class TrialSpec(Strict):
     cpus: int = Field(1, ge=1)  # Ray CPUs per trial; the trial gets one JAX CPU device per CPU
     retries: int = Field(0, ge=0)  # reruns of a crashed trial before the sweep reports it failed
     max_concurrent: int | None = Field(None, ge=1)  # at most this many at once (default: as CPUs allow)
+    pin_cores: bool = True  # keep each trial's threads on `cpus` cores of its machine of its own
 
 
 class SweepSpec(Strict):
