@@ -75,17 +75,20 @@ class Accumulators:
 
 @struct.dataclass
 class CellSums:
-    """Per-cell (C, *B) and per-origin/destination sums of the measures' terms over one control
-    interval: adding them each step is elementwise, and ``fold`` reduces over cells once per
-    interval."""
+    """Per-cell (C, *B) and per-origin/destination sums over one control interval of the
+    measures' terms and of what the observation reports: adding them each step is elementwise,
+    ``fold`` reduces the measures' over cells once per interval, and ``observe`` turns the
+    interval's into the controller's view. The delay against the free speed is not summed: it
+    is Σ vht·(1 − v/v_f) = Σ vht − Σ vkt / v_f per cell, as v_f is fixed."""
 
     vht: jax.Array  # (C, *B)
     vkt: jax.Array  # (C, *B)
     delay_vh: jax.Array  # (C, *B)
-    free_delay_vh: jax.Array  # (C, *B)
     stop_delay_vh: jax.Array  # (C, *B)
     stops: jax.Array  # (C, *B)
     co2_g: jax.Array  # (C, *B)
+    inflow_veh: jax.Array  # (C, *B)
+    outflow_veh: jax.Array  # (C, *B)
     latent_vh: jax.Array  # (O, *B)
     demanded_veh: jax.Array  # (O, *B)
     entered_veh: jax.Array  # (O, *B)
@@ -94,7 +97,7 @@ class CellSums:
     @classmethod
     def zeros(cls, net: Network, batch: tuple[int, ...] = ()) -> CellSums:
         c, o, d = net.topo.n_cells, net.topo.n_origins, len(net.topo.destination_cell)
-        return cls(*(jnp.zeros((n, *batch), jnp.float32) for n in (c, c, c, c, c, c, c, o, o, o, d)))
+        return cls(*(jnp.zeros((n, *batch), jnp.float32) for n in (c, c, c, c, c, c, c, c, o, o, o, d)))
 
     def add(self, net: Network, vehicles, queue_veh, flows: StepFlows, arrivals_veh) -> CellSums:
         """Add one step; ``vehicles`` and ``queue_veh`` are the state at the start of the step."""
@@ -108,17 +111,17 @@ class CellSums:
         has_up = col(up >= 0)
         up_index = np.maximum(up, 0).astype(np.uint32)  # unsigned: a constant gather, no fix-up
         upstream_moving = jnp.where(has_up, v[up_index] >= net.sim.stop_speed_kmh, False)
-        free_speed = col(net.free_speed_kmh)
         return CellSums(
             vht=self.vht + vht_c,
             vkt=self.vkt + vkt_c,
             # Vissim's delay: time lost against the desired speed in force (the compliance-blended
             # limit, at most v_f), so a commanded slow-down is no delay (the study's Table 1, note 1).
             delay_vh=self.delay_vh + vht_c * jnp.maximum(1.0 - v / flows.desired_speed_kmh, 0.0),
-            free_delay_vh=self.free_delay_vh + vht_c * (1.0 - v / free_speed),
             stop_delay_vh=self.stop_delay_vh + jnp.where(stopped, vht_c, 0.0),
             stops=self.stops + jnp.where(stopped & upstream_moving, flows.inflow_veh, 0.0),
             co2_g=self.co2_g + vkt_c * co2_g_per_km(v),
+            inflow_veh=self.inflow_veh + flows.inflow_veh,
+            outflow_veh=self.outflow_veh + flows.outflow_veh,
             latent_vh=self.latent_vh + queue_veh * dt_h,
             demanded_veh=self.demanded_veh + arrivals_veh,
             entered_veh=self.entered_veh + flows.entered_veh,
@@ -126,10 +129,13 @@ class CellSums:
         )
 
 
-def fold(acc: Accumulators, sums: CellSums) -> Accumulators:
+def fold(net: Network, acc: Accumulators, sums: CellSums) -> Accumulators:
     """Add an interval's per-cell sums to the episode's running sums (reducing the first axis)."""
-    names = [f.name for f in dataclasses.fields(Accumulators)]
-    return Accumulators(**{n: getattr(acc, n) + getattr(sums, n).sum(axis=0) for n in names})
+    terms = {f.name: getattr(sums, f.name) for f in dataclasses.fields(CellSums)}
+    terms["free_delay_vh"] = sums.vht - sums.vkt / columns(sums.vht)(net.free_speed_kmh)  # Σ vht·(1 − v/v_f)
+    return Accumulators(
+        **{f.name: getattr(acc, f.name) + terms[f.name].sum(axis=0) for f in dataclasses.fields(Accumulators)}
+    )
 
 
 def finalize(acc: Accumulators, vehicles, queue_veh) -> dict[str, jax.Array]:

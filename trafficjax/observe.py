@@ -11,36 +11,10 @@ import jax.numpy as jnp
 from flax import struct
 
 from trafficjax.batching import columns
-from trafficjax.model import StepFlows
+from trafficjax.metrics import CellSums
 from trafficjax.network import Network
 
 MAX_GAP_M = 1000.0  # gap reported for an empty road
-
-
-@struct.dataclass
-class IntervalStats:
-    """Sums over the current control interval."""
-
-    inflow_veh: jax.Array  # (C, *B)
-    outflow_veh: jax.Array  # (C, *B)
-    vht: jax.Array  # (C, *B) veh·h spent in each cell
-    vkt: jax.Array  # (C, *B) veh·km driven in each cell
-    arrivals_veh: jax.Array  # (O, *B) vehicles that joined origin queues
-
-    @classmethod
-    def zeros(cls, net: Network, batch: tuple[int, ...] = ()) -> IntervalStats:
-        c, o = net.topo.n_cells, net.topo.n_origins
-        return cls(*(jnp.zeros((n, *batch), jnp.float32) for n in (c, c, c, c, o)))
-
-    def add(self, net: Network, vehicles, flows: StepFlows, arrivals_veh) -> IntervalStats:
-        vht = vehicles * (net.sim.dt_s / 3600.0)
-        return IntervalStats(
-            inflow_veh=self.inflow_veh + flows.inflow_veh,
-            outflow_veh=self.outflow_veh + flows.outflow_veh,
-            vht=self.vht + vht,
-            vkt=self.vkt + vht * flows.speed_kmh,
-            arrivals_veh=self.arrivals_veh + arrivals_veh,
-        )
 
 
 @struct.dataclass
@@ -56,27 +30,27 @@ class Observation:
     demand_vph: jax.Array  # (O,) mean arrival rate over the interval
 
 
-def observe(net: Network, vehicles, queue_veh, stats: IntervalStats, time_s, interval_s) -> Observation:
+def observe(net: Network, vehicles, queue_veh, sums: CellSums, time_s, interval_s) -> Observation:
     """Turn an interval's sums into an ``Observation`` (per-cell arrays may be (C, *B))."""
     per_hour = 3600.0 / interval_s
     col = columns(vehicles)
     free = col(jnp.minimum(net.free_speed_kmh, net.posted_limit_kmh))
-    speed = jnp.where(stats.vht > 1e-9, stats.vkt / jnp.where(stats.vht > 1e-9, stats.vht, 1.0), free)
+    speed = jnp.where(sums.vht > 1e-9, sums.vkt / jnp.where(sums.vht > 1e-9, sums.vht, 1.0), free)
     return Observation(
         time_s=jnp.asarray(time_s, jnp.float32),
         density_vpkmpl=vehicles / col(net.length_km * net.lanes),
         speed_kmh=speed,
-        inflow_vph=stats.inflow_veh * per_hour,
-        outflow_vph=stats.outflow_veh * per_hour,
+        inflow_vph=sums.inflow_veh * per_hour,
+        outflow_vph=sums.outflow_veh * per_hour,
         queue_veh=queue_veh,
-        demand_vph=stats.arrivals_veh * per_hour,
+        demand_vph=sums.demanded_veh * per_hour,
     )
 
 
 def initial_observation(net: Network, vehicles, queue_veh) -> Observation:
     """The observation before the first interval: the initial state, no flows yet."""
-    stats = IntervalStats.zeros(net, jnp.shape(vehicles)[1:])
-    return observe(net, vehicles, queue_veh, stats, 0.0, net.sim.control_interval_s)
+    sums = CellSums.zeros(net, jnp.shape(vehicles)[1:])
+    return observe(net, vehicles, queue_veh, sums, 0.0, net.sim.control_interval_s)
 
 
 def _group_mean(net: Network, values, weights):

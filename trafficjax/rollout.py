@@ -26,7 +26,7 @@ from trafficjax.ctm.stochastic import episode_factors
 from trafficjax.errors import ConfigError
 from trafficjax.model import Model, StepInputs
 from trafficjax.network import Demand, Network
-from trafficjax.observe import IntervalStats, Observation, initial_observation, observe
+from trafficjax.observe import Observation, initial_observation, observe
 
 
 @struct.dataclass
@@ -151,7 +151,7 @@ def run_interval(model: Model, problem: Problem, state: SimState, control, total
     capacity_factor, drop_epsilon = episode_factors(net, state.k_arrivals)  # fixed per episode; None when off
 
     def substep(carry, xs):
-        state, sums, stats = carry
+        state, sums = carry
         i, new = xs
         k = j * steps + i
         t_s = k * dt_s
@@ -164,23 +164,22 @@ def run_interval(model: Model, problem: Problem, state: SimState, control, total
         )
         next_state, flows = step(net, state, inputs)
         next_sums = sums.add(net, state.vehicles, state.queue_veh, flows, new)
-        next_stats = stats.add(net, state.vehicles, flows, new)
         if partial:
             live = k < total_steps
             keep = lambda a, b: jax.tree.map(lambda x, y: jnp.where(live, x, y), a, b)  # noqa: E731
-            next_state, next_sums, next_stats = keep((next_state, next_sums, next_stats), (state, sums, stats))
-        state, sums, stats = next_state, next_sums, next_stats
+            next_state, next_sums = keep((next_state, next_sums), (state, sums))
+        state, sums = next_state, next_sums
         row = None
         if record:
             row = (state.vehicles / lane_km, flows.speed_kmh, flows.outflow_veh * (3600.0 / dt_s), state.queue_veh)
-        return (state, sums, stats), row
+        return (state, sums), row
 
-    carry = (state.model, metrics.CellSums.zeros(net, batch), IntervalStats.zeros(net, batch))
-    (model_state, sums, stats), rows = jax.lax.scan(substep, carry, (jnp.arange(steps), new_vehicles))
-    acc = metrics.fold(state.acc, sums)  # measures' terms summed over cells once per interval
+    carry = (state.model, metrics.CellSums.zeros(net, batch))
+    (model_state, sums), rows = jax.lax.scan(substep, carry, (jnp.arange(steps), new_vehicles))
+    acc = metrics.fold(net, state.acc, sums)  # measures' terms summed over cells once per interval
     # A last interval cut short by the horizon lasts only its live steps: rates per hour of those.
     live = jnp.clip(total_steps - j * steps, 1, steps) if partial else steps
-    obs = observe(net, model_state.vehicles, model_state.queue_veh, stats, (j * steps + live) * dt_s, live * dt_s)
+    obs = observe(net, model_state.vehicles, model_state.queue_veh, sums, (j * steps + live) * dt_s, live * dt_s)
     return state.replace(model=model_state, acc=acc, interval=j + 1), obs, rows
 
 
