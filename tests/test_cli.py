@@ -151,3 +151,26 @@ def test_sweep_trials_pass_train_flags_both_ways():
     off = command_argv("train", {"scenario": "mainz_a60", "vdn": False})
     assert "--vdn" in on and "--no-vdn" not in on and on[on.index("--recipe") :][:2] == ["--recipe", "study"]
     assert "--no-vdn" in off
+
+
+def test_policies_are_found_through_links_and_an_empty_folder_is_refused(tmp_path, monkeypatch, capsys):
+    from trafficjax.dqn import checkpoint
+    from trafficjax.errors import ConfigError
+    from trafficjax.experiments.compare import find_policies
+
+    monkeypatch.setattr(checkpoint, "load_meta", lambda path: {"regime": None})
+    run = tmp_path / "runs" / "a"
+    run.mkdir(parents=True)
+    (run / checkpoint.META_FILE).write_text("{}")
+    links = tmp_path / "links"
+    links.mkdir()
+    (links / "a").symlink_to(run)
+    (links / "again").symlink_to(run.parent)  # the same checkpoint a second way
+    assert find_policies(links) == {"a": f"dqn:{links / 'a'}"}
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert find_policies(empty) == {}  # compare's default folder (--out) may hold none
+    with pytest.raises(ConfigError, match="--policies .*empty: no trained checkpoint"):
+        find_policies(empty, option="--policies")
+    assert main(["compare", "single_segment", "--policies", str(empty)]) == 2
+    assert "--policies" in capsys.readouterr().err

@@ -29,7 +29,7 @@ def compare_options(args, *, progress=None):
         seeds=args.seeds,
         demand=args.demand,
         horizon_s=args.horizon,
-        policies=find_policies(args.policies or args.out),
+        policies=find_policies(args.policies, option="--policies") if args.policies else find_policies(args.out),
         progress=progress,
     )
 

@@ -136,7 +136,7 @@ def run(args) -> int:
             demand=args.demand,
             horizon_s=args.horizon,
             driver=driver,
-            policies=find_policies(args.policies),
+            policies=find_policies(args.policies, option="--policies") if args.policies else {},
             progress=lambda msg: print(msg, flush=True),
         )
         print((args.out / "crosscheck.md").read_text())

@@ -7,6 +7,7 @@ same sampled demand; relative changes against no control are therefore paired pe
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,17 +34,28 @@ BASELINES = (
 HEADLINE = ("VEHARR", "DELAYAVG", "TTS", "SPEEDAVG", "EMISSIONSCO2")
 
 
-def find_policies(directory: str | Path | None) -> dict[str, str]:
-    """Trained checkpoints under ``directory``: label (its regime, or folder name) → ``dqn:PATH``."""
+def find_policies(directory: str | Path | None, *, option: str | None = None) -> dict[str, str]:
+    """Trained checkpoints under ``directory`` (symbolic links followed): label (its regime, or
+    folder name) → ``dqn:PATH``. With ``option`` (the command-line flag that named the folder),
+    a folder that is missing or holds no checkpoint is an error instead of no policies."""
     from trafficjax.dqn.checkpoint import META_FILE, load_meta
 
     if directory is None or not Path(directory).is_dir():
+        if option:
+            raise ConfigError(f"{option} {directory}: no such directory")
         return {}
-    found = {}
-    for meta_path in sorted(Path(directory).glob(f"**/{META_FILE}")):
-        label = load_meta(meta_path.parent).get("regime") or meta_path.parent.name
-        label = label if label not in found else meta_path.parent.name
-        found[label] = f"dqn:{meta_path.parent}"
+    found, seen = {}, set()
+    for root, _, files in sorted(os.walk(directory, followlinks=True)):
+        real = os.path.realpath(root)
+        if META_FILE not in files or real in seen:  # a folder reached twice through links counts once
+            continue
+        seen.add(real)
+        folder = Path(root)
+        label = load_meta(folder).get("regime") or folder.name
+        label = label if label not in found else folder.name
+        found[label] = f"dqn:{folder}"
+    if option and not found:
+        raise ConfigError(f"{option} {directory}: no trained checkpoint ({META_FILE}) in it or below it")
     return found
 
 
