@@ -72,9 +72,24 @@ def test_cache_is_bounded(monkeypatch):
 def test_topology_is_compared_by_content():
     sc = tj.load_scenario(SCENARIO)
     a, b = (compile_network(sc.spec, sc.source).topo for _ in range(2))
-    assert a is not b and compiled.topology_fingerprint(a) == compiled.topology_fingerprint(b)
+    assert a is not b and compiled.content_fingerprint(a) == compiled.content_fingerprint(b)
     other = tj.CTM.build_network(tj.load_scenario("single_segment")).topo
-    assert compiled.topology_fingerprint(other) != compiled.topology_fingerprint(a)
+    assert compiled.content_fingerprint(other) != compiled.content_fingerprint(a)
+
+
+def test_a_model_layout_built_again_reuses_the_program_and_a_different_one_does_not():
+    # METANET keeps its index layout as a static field of its parameters: a network built again
+    # has an equal layout in a new object, which must reach the same program and run
+    compiled.clear()
+    first = run(model="metanet")
+    before = dict(compiled.stats)
+    again = run(model="metanet")
+    assert compiled.stats["compiles"] == before["compiles"] and compiled.stats["hits"] == before["hits"] + 1
+    assert all(np.array_equal(first[m], again[m]) for m in first)
+    a, b = (tj.METANET.build_network(tj.load_scenario(SCENARIO)) for _ in range(2))
+    assert a.model_params is not b.model_params and compiled.static_fingerprint(a) == compiled.static_fingerprint(b)
+    other = tj.METANET.build_network(tj.load_scenario("single_segment"))
+    assert compiled.static_fingerprint(other) != compiled.static_fingerprint(a)
 
 
 def test_a_checkpoint_path_keys_on_its_modification_time(tmp_path):

@@ -7,7 +7,8 @@ asks ``run_compiled`` for its rollout. The executable is reused when the call ha
   whose argument is a file or directory, such as ``dqn:PATH``, also keys on its modification
   time, so a rewritten checkpoint compiles afresh),
 - horizon and ``record`` flag,
-- network topology (cells, junctions, origins, ... compared by content) and time settings,
+- every static field of the network compared by content: its topology (cells, junctions,
+  origins, ...), a model's index layout (METANET's ``MetanetLayout``) and the time settings,
 - shapes and dtypes of every dynamic parameter, of the demand and of the batch of keys,
 - grid axes and grid size, for a ``vary`` call,
 - and local devices.
@@ -21,6 +22,7 @@ compilations and reuses.
 from __future__ import annotations
 
 import collections
+import contextlib
 import hashlib
 import os
 import weakref
@@ -37,24 +39,47 @@ from trafficjax.network import Demand, Network, Topology
 from trafficjax.rollout import batched_rollout, compiler_options
 
 MAX_ENTRIES = 32  # compiled rollouts kept per process (each ~1–5 MiB of code and constants)
-_CACHE: collections.OrderedDict[tuple, tuple[Any, Topology, Any]] = collections.OrderedDict()
+_CACHE: collections.OrderedDict[tuple, tuple[Any, Any, Any]] = collections.OrderedDict()
 stats = {"compiles": 0, "hits": 0}
-_FINGERPRINTS: weakref.WeakKeyDictionary[Topology, str] = weakref.WeakKeyDictionary()
+_FINGERPRINTS: weakref.WeakKeyDictionary[Any, str] = weakref.WeakKeyDictionary()
 
 
-def topology_fingerprint(topo: Topology) -> str:
-    """A digest of every field of ``topo`` (arrays by dtype, shape and bytes), memoised per object."""
-    known = _FINGERPRINTS.get(topo)
-    if known is None:
-        digest = hashlib.blake2b(digest_size=16)
-        for name, value in vars(topo).items():
-            digest.update(name.encode())
-            if isinstance(value, np.ndarray):
-                digest.update(f"{value.dtype}{value.shape}".encode() + np.ascontiguousarray(value).tobytes())
-            else:
-                digest.update(repr(value).encode())
-        known = _FINGERPRINTS[topo] = digest.hexdigest()
+def content_fingerprint(obj) -> str:
+    """A digest of every field of a static object such as a ``Topology`` (arrays by dtype, shape
+    and bytes, other values by ``repr``), memoised per object where it can be."""
+    with contextlib.suppress(TypeError):  # an unhashable object is digested every time
+        if (known := _FINGERPRINTS.get(obj)) is not None:
+            return known
+    digest = hashlib.blake2b(digest_size=16)
+    for name, value in vars(obj).items():
+        digest.update(name.encode())
+        if isinstance(value, np.ndarray):
+            digest.update(f"{value.dtype}{value.shape}".encode() + np.ascontiguousarray(value).tobytes())
+        else:
+            digest.update(repr(value).encode())
+    known = digest.hexdigest()
+    with contextlib.suppress(TypeError):
+        _FINGERPRINTS[obj] = known
     return known
+
+
+def static_fingerprint(tree) -> str:
+    """A digest of the static (non-leaf) fields of every node of ``tree``'s pytree structure:
+    the two trees share a compiled program only when these match."""
+    digest = hashlib.blake2b(digest_size=16)
+    pending = [jax.tree.structure(tree)]
+    while pending:
+        node = pending.pop()
+        pending.extend(node.children())
+        data = node.node_data()
+        if data is None:
+            continue
+        kind, fields = data
+        digest.update(kind.__qualname__.encode())
+        for value in fields if isinstance(fields, tuple) else (fields,):
+            has_fields = hasattr(value, "__dict__") and not isinstance(value, type)
+            digest.update((content_fingerprint(value) if has_fields else repr(value)).encode())
+    return digest.hexdigest()
 
 
 _SHARED: weakref.WeakValueDictionary[str, Topology] = weakref.WeakValueDictionary()
@@ -64,7 +89,7 @@ def shared_topology(topo: Topology) -> Topology:
     """The one live ``Topology`` object with ``topo``'s content (``topo`` itself if it is the first).
     A network's topology is a static pytree field compared by identity, so two networks built
     alike reach the same ``jax.jit`` cache entry only when they share this object."""
-    return _SHARED.setdefault(topology_fingerprint(topo), topo)
+    return _SHARED.setdefault(content_fingerprint(topo), topo)
 
 
 def controller_key(spec: str | Controller) -> tuple:
@@ -92,7 +117,7 @@ def _key(model: Model, controller: tuple, horizon_s: float, record: bool, net: N
     dynamic = net.replace(topo=None)
     devices = tuple(d.id for d in jax.local_devices())
     layout = (_shapes(dynamic), _shapes(demand), demand.poisson, np.shape(keys), str(keys.dtype))
-    return (model, controller, float(horizon_s), record, topology_fingerprint(net.topo), net.sim, layout, devices)
+    return (model, controller, float(horizon_s), record, static_fingerprint(net), layout, devices)
 
 
 def _over_grid(run):
@@ -129,15 +154,21 @@ def run_compiled(
         run = batched_rollout(model, controller, horizon_s, record=record)
         run = run if points is None else _over_grid(run)
         executable = run.lower(*args).compile(compiler_options=compiler_options())
-        entry = _CACHE[cache_key] = (executable, net.topo, controller)  # the controller keeps its key alive
+        entry = _CACHE[cache_key] = (
+            executable,
+            jax.tree.structure(net),
+            controller,
+        )  # the controller keeps its key alive
         stats["compiles"] += 1
         while len(_CACHE) > MAX_ENTRIES:
             _CACHE.popitem(last=False)
     else:
         _CACHE.move_to_end(cache_key)
         stats["hits"] += 1
-    executable, topo, _ = entry
-    return executable(net.replace(topo=topo), *args[1:])  # the same topology, the object it was compiled with
+    executable, structure, _ = entry
+    # Static fields equal in content (the key), but compared by identity when called: the net's
+    # arrays in the structure the program was compiled with (its topology and layout objects).
+    return executable(jax.tree.unflatten(structure, jax.tree.leaves(net)), *args[1:])
 
 
 def clear() -> None:
