@@ -65,7 +65,7 @@ def content_fingerprint(obj) -> str:
 
 def static_fingerprint(tree) -> str:
     """A digest of the static (non-leaf) fields of every node of ``tree``'s pytree structure:
-    the two trees share a compiled program only when these match."""
+    two trees share a compiled program only when these match."""
     digest = hashlib.blake2b(digest_size=16)
     pending = [jax.tree.structure(tree)]
     while pending:
@@ -154,11 +154,8 @@ def run_compiled(
         run = batched_rollout(model, controller, horizon_s, record=record)
         run = run if points is None else _over_grid(run)
         executable = run.lower(*args).compile(compiler_options=compiler_options())
-        entry = _CACHE[cache_key] = (
-            executable,
-            jax.tree.structure(net),
-            controller,
-        )  # the controller keeps its key alive
+        structure = jax.tree.structure(net)  # with the very topology and layout objects it was traced with
+        entry = _CACHE[cache_key] = (executable, structure, controller)  # the controller keeps its key alive
         stats["compiles"] += 1
         while len(_CACHE) > MAX_ENTRIES:
             _CACHE.popitem(last=False)

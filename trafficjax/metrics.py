@@ -77,8 +77,8 @@ class Accumulators:
 class CellSums:
     """Per-cell (C, *B) and per-origin/destination sums over one control interval of the
     measures' terms and of what the observation reports: adding them each step is elementwise,
-    ``fold`` reduces the measures' over cells once per interval, and ``observe`` turns the
-    interval's into the controller's view. The delay against the free speed is not summed: it
+    ``fold`` reduces the measures' terms over cells once per interval, and ``observe`` turns the
+    interval's sums into the controller's view. The delay against the free speed is not summed: it
     is Σ vht·(1 − v/v_f) = Σ vht − Σ vkt / v_f per cell, as v_f is fixed."""
 
     vht: jax.Array  # (C, *B)
