@@ -2,7 +2,7 @@
 # training seeds; every trial trains with `trafficjax train` into <trial>/policy (a checkpoint
 # for dqn:PATH) and is evaluated with `trafficjax evaluate` against no control on 5 seeds.
 #   trafficjax sweep examples/sweeps/rl_table.yaml --out results/sweeps/rl_table
-# Cost: 7 cases x 3 seeds = 21 trials of 35-130 s on one machine's 2 cores (docs/sweeps.md).
+# Cost: 7 cases x 3 seeds = 21 trials of 21-96 s; 21 min on a quiet 2-core machine (docs/sweeps.md).
 name: rl_table
 job: train
 args:                      # options of `trafficjax train`
