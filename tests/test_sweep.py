@@ -264,8 +264,9 @@ def test_two_process_distributed_batch_equals_one_process(tmp_path):
     gathered = [json.loads((tmp_path / f"p{i}.json").read_text()) for i in range(2)]
     assert gathered[0] == gathered[1] and gathered[0]["seeds"] == 5
     single = simulate("merge_2to1", seeds=5, horizon_s=300)
-    for name, values in single.measures.items():
-        assert gathered[0]["measures"][name]["values"] == pytest.approx([float(v) for v in values], rel=1e-6), name
+    for name, values in single.measures.items():  # abs: a near-zero measure (free-flow delay) is not compared by ratio
+        expected = pytest.approx([float(v) for v in values], rel=1e-6, abs=1e-6)
+        assert gathered[0]["measures"][name]["values"] == expected, name
 
 
 # --- cores (no Ray needed) -------------------------------------------------------------------
