@@ -122,6 +122,20 @@ def test_an_unchanged_scenario_file_is_parsed_once(tmp_path):
     assert tj.load_scenario(path) is not first
 
 
+def test_metanet_environments_built_alike_share_their_compiled_reset():
+    # METANET's layout is a static field of its parameters: a new object per build, shared by content
+    from trafficjax.env import EnvConfig, SuperSegmentEnv
+
+    first, again = (
+        SuperSegmentEnv(EnvConfig(scenario=SCENARIO, model="metanet", horizon_s=HORIZON_S)) for _ in range(2)
+    )
+    assert first == again
+    first.jit_reset(jax.random.key(0))
+    with backend_compiles() as events:
+        again.jit_reset(jax.random.key(1))
+    assert events == []
+
+
 def test_environments_built_alike_share_their_compiled_reset_and_step():
     """Two ``SuperSegmentEnv`` (and two Gymnasium envs) of one config compile reset and step once;
     another horizon is another program."""

@@ -35,11 +35,11 @@ import numpy as np
 from trafficjax import vary
 from trafficjax.control.base import Controller
 from trafficjax.model import Model
-from trafficjax.network import Demand, Network, Topology
+from trafficjax.network import Demand, Network
 from trafficjax.rollout import batched_rollout, compiler_options
 
 MAX_ENTRIES = 32  # compiled rollouts kept per process (each ~1–5 MiB of code and constants)
-_CACHE: collections.OrderedDict[tuple, tuple[Any, Any, Any]] = collections.OrderedDict()
+_CACHE: collections.OrderedDict[tuple, tuple[Any, Any]] = collections.OrderedDict()
 stats = {"compiles": 0, "hits": 0}
 _FINGERPRINTS: weakref.WeakKeyDictionary[Any, str] = weakref.WeakKeyDictionary()
 
@@ -82,14 +82,17 @@ def static_fingerprint(tree) -> str:
     return digest.hexdigest()
 
 
-_SHARED: weakref.WeakValueDictionary[str, Topology] = weakref.WeakValueDictionary()
+_STRUCTURES: dict[str, Any] = {}  # static fingerprint -> the first pytree structure seen with it
 
 
-def shared_topology(topo: Topology) -> Topology:
-    """The one live ``Topology`` object with ``topo``'s content (``topo`` itself if it is the first).
-    A network's topology is a static pytree field compared by identity, so two networks built
-    alike reach the same ``jax.jit`` cache entry only when they share this object."""
-    return _SHARED.setdefault(content_fingerprint(topo), topo)
+def shared_structure(tree):
+    """``tree`` rebuilt on the one pytree structure whose static fields (a network's topology, a
+    model's layout, the time settings) have its content: the first such tree's. Static fields
+    are compared by identity, so two networks built alike reach the same ``jax.jit`` entry or
+    cached executable only when they share these objects. One structure is kept per distinct
+    network for the process's life (a few per study)."""
+    structure = _STRUCTURES.setdefault(static_fingerprint(tree), jax.tree.structure(tree))
+    return jax.tree.unflatten(structure, jax.tree.leaves(tree))
 
 
 def controller_key(spec: str | Controller) -> tuple:
@@ -146,6 +149,7 @@ def run_compiled(
     the controller's program (``controller_key(spec)``); by default the controller object.
     With ``points`` (grid columns from ``vary.grid``, each (G,)) it runs every grid point and
     every output gains a leading (G,) axis; the axis names and G are part of the cache key."""
+    net = shared_structure(net)  # the static objects the executable was compiled with
     cache_key = _key(model, key or controller_key(controller), horizon_s, record, net, demand, keys)
     cache_key += (None if points is None else _shapes(points),)
     args = (net, demand, keys) if points is None else (net, demand, keys, points)
@@ -154,18 +158,14 @@ def run_compiled(
         run = batched_rollout(model, controller, horizon_s, record=record)
         run = run if points is None else _over_grid(run)
         executable = run.lower(*args).compile(compiler_options=compiler_options())
-        structure = jax.tree.structure(net)  # with the very topology and layout objects it was traced with
-        entry = _CACHE[cache_key] = (executable, structure, controller)  # the controller keeps its key alive
+        entry = _CACHE[cache_key] = (executable, controller)  # the controller keeps its key alive
         stats["compiles"] += 1
         while len(_CACHE) > MAX_ENTRIES:
             _CACHE.popitem(last=False)
     else:
         _CACHE.move_to_end(cache_key)
         stats["hits"] += 1
-    executable, structure, _ = entry
-    # Static fields equal in content (the key), but compared by identity when called: the net's
-    # arrays in the structure the program was compiled with (its topology and layout objects).
-    return executable(jax.tree.unflatten(structure, jax.tree.leaves(net)), *args[1:])
+    return entry[0](*args)
 
 
 def clear() -> None:

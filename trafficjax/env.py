@@ -20,9 +20,9 @@ Contract (per decision, every ``control_interval_s``, default 60 s):
   arrays batch-last, one shared decision counter), each equal to the one-key run.
   ``env_wrappers`` adds the automatic reset and the split over devices around the one step.
 - compiled: ``jit_reset`` / ``jit_step`` are ``reset`` / ``step`` compiled once per config,
-  network topology, parameter shapes and batch shape, and shared by every environment equal to
-  this one (environments compare by config, model and topology content), so a second
-  environment built alike, or a second Gymnasium env, does not compile again.
+  network statics, parameter shapes and batch shape, and shared by every environment equal to
+  this one (environments compare by config, model and the content of the network's static
+  fields), so a second environment built alike, or a second Gymnasium env, does not compile again.
 """
 
 from __future__ import annotations
@@ -115,19 +115,19 @@ class SuperSegmentEnv:
         self.config = config
         self.scenario = load_scenario(config.scenario)
         self.model = get_model(config.model)
-        net = self.model.build_network(self.scenario)
-        # one topology object per content: equal environments share their compiled programs
-        self._net = net.replace(topo=compiled.shared_topology(net.topo), compliance=jnp.float32(config.compliance))
+        net = self.model.build_network(self.scenario).replace(compliance=jnp.float32(config.compliance))
+        # one set of static objects per content: equal environments share their compiled programs
+        self._net = compiled.shared_structure(net)
         self._demand = self.scenario.demand(config.demand)
         self.n_intervals = n_intervals(self._net, config.horizon_s)
         self._total_steps = n_steps(self._net, config.horizon_s)
         self.speeds = jnp.asarray(config.speeds_kmh, jnp.float32)
 
     def _identity(self) -> tuple:
-        return (self.config, self.model, self._net.topo, self._net.sim)  # topo: the shared object
+        return (self.config, self.model, jax.tree.structure(self._net))  # its static objects are the shared ones
 
     def __eq__(self, other) -> bool:
-        """Environments with the same config, model and network topology (content) are equal:
+        """Environments with the same config, model and network statics (content) are equal:
         their programs are the same, so ``jit_reset``/``jit_step`` compile once for all of them."""
         return isinstance(other, SuperSegmentEnv) and self._identity() == other._identity()
 
@@ -282,8 +282,8 @@ class SuperSegmentEnv:
         return _jit_step(self, key, state, action, params or self.default_params())
 
 
-# The environment is a static argument: equal environments (config, model, topology) share the
-# compiled program; the parameters are always arguments, so none of an instance's values is baked in.
+# The environment is a static argument: equal environments (config, model, network statics) share
+# the compiled program; the parameters are always arguments, so none of an instance's values is baked in.
 @functools.partial(jax.jit, static_argnums=0)
 def _jit_reset(env: SuperSegmentEnv, key, params):
     return env.reset(key, params)
