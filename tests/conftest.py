@@ -15,6 +15,12 @@ import pytest
 # In-process CLI tests must not write compiled programs into the user's cache directory
 # (tests/test_compile_cache.py runs the CLI with its own directory in subprocesses).
 os.environ.setdefault("TRAFFICJAX_NO_COMPILE_CACHE", "1")
+# Tests compile many small programs and run each briefly: XLA's CPU backend at LLVM optimisation
+# level 0 compiles them about a third faster. The HLO passes are the same; results move by float32
+# round-off only (tests/test_optimisation_level.py checks the default level against it). The
+# command line, the library and the benchmarks keep XLA's default. Subprocesses inherit the flag.
+if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
 # One JAX CPU device in every test process, whichever test touches JAX first: the in-process CLI
 # tests call use_cpu_cores(), which would otherwise give the rest of that worker one device per core
 # (tests that need several devices start a subprocess with their own XLA_FLAGS).

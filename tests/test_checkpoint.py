@@ -210,7 +210,7 @@ def _train(out: Path, *args: str) -> subprocess.Popen:
     env = {
         **os.environ,
         "PYTHONPATH": str(ROOT),
-        "XLA_FLAGS": "--xla_force_host_platform_device_count=1",
+        "XLA_FLAGS": f"{os.environ['XLA_FLAGS']} --xla_force_host_platform_device_count=1",
         "TRAFFICJAX_CACHE_DIR": str(out.parent / "xla-cache"),  # compile once for the three runs
     }
     return subprocess.Popen(
