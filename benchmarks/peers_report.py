@@ -9,12 +9,13 @@ from benchmarks import common
 
 SYM_METANET = ("sym-metanet-loop", "sym-metanet-mapaccum", "sym-metanet-map")
 CORRIDOR_ITEMS = ("trafficjax", "uxsim", "uxsim-cpp", "unsim", "numpy", "bare", "scaling")
-GRADIENT_ITEMS = ("trafficjax-grad", "unsim-grad")
+GRADIENT_ITEMS = ("trafficjax-grad", "trafficjax-jvp", "unsim-grad", "unsim-jvp")
 METANET_ITEMS = ("metanet", *SYM_METANET)
 SUMO_ITEMS = ("sumo-raw", "sumo-loop", "sumo-ctm")
 ITEMS = (*CORRIDOR_ITEMS, *GRADIENT_ITEMS, *METANET_ITEMS, "dqn", *SUMO_ITEMS)
 TARGETS = {"uxsim-cpp": 150.0, "sym-metanet-mapaccum": 30.0}  # issue 8: trafficjax at batch >= 1024 / peer
 UNSIM_TARGETS = {1: 2.0, 1024: 10.0, "grad": 2.0}  # issue 17: trafficjax / UNsim at these batches, gradient
+MODES = {"grad": "reverse mode", "jvp": "forward mode"}
 TTS_TOLERANCE = 0.02  # issue 17: trafficjax's corridor TTS within 2 % of UNsim's
 
 
@@ -40,7 +41,10 @@ def ratios(rows: list[dict]) -> list[dict]:
     """trafficjax / peer, pair by pair: per episode against one-episode peers (UXsim, sym-metanet's
     loop and ``mapaccum``), at the same batch otherwise."""
     tj = {r["batch"]: r for r in rows if r["item"] == "trafficjax"}
-    tj_grad = next((r for r in rows if r["item"] == "trafficjax-grad"), None)
+    derivatives = [r for r in rows if r["item"] in GRADIENT_ITEMS]
+    tj_derivative = {
+        r["item"].removeprefix("trafficjax-"): r for r in derivatives if r["item"].startswith("trafficjax")
+    }
     metanet = {r["batch"]: r for r in rows if r["item"] == "metanet"}
     out = []
     for peer in rows:
@@ -50,8 +54,9 @@ def ratios(rows: list[dict]) -> list[dict]:
             b = peer["batch"]
             out.append(_pair(tj[b], peer, f"trafficjax B={b} / unsim B={b}", UNSIM_TARGETS.get(b)))
             out.append(_same_tts(tj[b], peer, f"TTS: trafficjax / unsim B={b}"))
-        elif peer["item"] == "unsim-grad" and tj_grad is not None:
-            out.append(_pair(tj_grad, peer, "TTS gradient: trafficjax / unsim", UNSIM_TARGETS["grad"]))
+        elif peer["item"] in GRADIENT_ITEMS[2:] and (mode := peer["item"].removeprefix("unsim-")) in tj_derivative:
+            name = f"TTS derivative, {MODES[mode]}: trafficjax / unsim"
+            out.append(_pair(tj_derivative[mode], peer, name, UNSIM_TARGETS["grad"]))
         elif peer["item"] in ("numpy", "bare") and peer["batch"] in tj:
             t = tj[peer["batch"]]
             key = "cell_updates_per_s"
@@ -64,6 +69,14 @@ def ratios(rows: list[dict]) -> list[dict]:
         elif peer["item"] == "sym-metanet-map" and peer["batch"] in metanet:
             b = peer["batch"]
             out.append(_pair(metanet[b], peer, f"trafficjax METANET B={b} / sym-metanet-map B={b}"))
+    fastest = {  # what a user who wants the derivative calls: each engine's faster mode
+        engine: min((r for r in derivatives if r["item"].startswith(engine)), key=lambda r: r["median_s"], default=None)
+        for engine in ("trafficjax", "unsim")
+    }
+    if None not in fastest.values() and len(derivatives) > 2:
+        ours, theirs = fastest["trafficjax"], fastest["unsim"]
+        name = f"TTS derivative, each one's faster mode: trafficjax ({ours['item']}) / unsim ({theirs['item']})"
+        out.append(_pair(ours, theirs, name, UNSIM_TARGETS["grad"]))
     return out
 
 
@@ -118,7 +131,8 @@ _metanet_table = _table(
 )
 _gradient_table = _table(
     [
-        ("engine", lambda r: r["item"].removesuffix("-grad")),
+        ("engine", lambda r: r["item"].rsplit("-", 1)[0]),
+        ("mode", lambda r: MODES[r["item"].rsplit("-", 1)[1]]),
         ("horizon (s)", lambda r: f"{r['horizon_s']:g}"),
         ("call (ms)", lambda r: f"{1e3 * r['median_s']:.2f}"),
         ("calls/s", _measured("episodes_per_s", ",.1f")),

@@ -24,8 +24,10 @@ Items, each in its own process, in alternating order over ``--rounds``, medians 
    ``bench_dqn.measure`` at each number of parallel environments;
 7. ``unsim``: the corridor in UNsim (``corridor.unsim_problem``, a differentiable JAX link
    transmission model), one jitted episode at batch 1 and ``jax.vmap``-ped over the batch
-   otherwise; ``unsim-grad`` and ``trafficjax-grad``: the gradient (with the value) of TTS with
-   respect to a scale on all demand, one jitted ``jax.value_and_grad`` call per episode.
+   otherwise; ``unsim-grad`` and ``trafficjax-grad``: the derivative (with the value) of TTS with
+   respect to a scale on all demand, one jitted ``jax.value_and_grad`` call per episode (reverse
+   mode); ``unsim-jvp`` and ``trafficjax-jvp``: the same derivative by one jitted ``jax.jvp``
+   (forward mode, the cheaper one for a single parameter).
 8. ``sumo-raw`` / ``sumo-loop`` / ``sumo-ctm``: SUMO through libsumo (alone, and in trafficjax's
    closed loop) against trafficjax's CTM on the same exported scenario (``bench_sumo.py``).
 
@@ -89,8 +91,22 @@ def _trafficjax_rollout(model, scenario, net, batch: int, horizon_s: float, reps
     return {**timing, "cells": net.topo.n_cells, "steps": n_steps(net, horizon_s)}
 
 
-def _trafficjax_grad(scenario, horizon_s: float, reps: int) -> dict:
-    """``jax.value_and_grad`` of one episode's TTS with respect to a scale on every demand knot."""
+def derivative(fn, mode: str):
+    """``x -> (fn(x), dfn/dx)`` for a scalar ``x``: reverse mode (``"grad"``, ``jax.value_and_grad``)
+    or forward mode (``"jvp"``, ``jax.jvp`` with tangent 1)."""
+    import jax
+    import jax.numpy as jnp
+
+    if mode == "grad":
+        return jax.value_and_grad(fn)
+    if mode == "jvp":
+        return lambda x: jax.jvp(fn, (x,), (jnp.ones_like(x),))
+    raise ValueError(f"unknown derivative mode {mode!r}")
+
+
+def _trafficjax_grad(scenario, horizon_s: float, reps: int, mode: str) -> dict:
+    """The derivative (``derivative(mode)``) of one episode's TTS with respect to a scale on every
+    demand knot."""
     import jax
     import jax.numpy as jnp
 
@@ -105,7 +121,7 @@ def _trafficjax_grad(scenario, horizon_s: float, reps: int) -> dict:
         scaled = demand.replace(low_vph=demand.low_vph * scale, high_vph=demand.high_vph * scale)
         return episode(net, scaled, jax.random.key(0)).measures["TTS"]
 
-    fn = jax.jit(jax.value_and_grad(tts))
+    fn = jax.jit(derivative(tts, mode))
     timing = common.time_jitted(fn, jnp.float32(1.0), reps=reps, compiler_options=compiler_options())
     value, grad = timing.pop("output")
     return {**timing, "measures": {"TTS": float(value), "dTTS_dscale": float(grad)}}
@@ -114,16 +130,18 @@ def _trafficjax_grad(scenario, horizon_s: float, reps: int) -> dict:
 def _unsim(item: str, batch: int, scale: int, horizon_s: float, reps: int) -> dict:
     """UNsim on the corridor: its forward-only scan (``differentiable=False``) jitted for one
     episode or vmapped over ``batch`` demand scales (all 1), or its differentiable scan under
-    ``jax.value_and_grad``. UNsim's own compile options, one JAX device (as a user runs it)."""
+    ``jax.value_and_grad`` (``unsim-grad``) or ``jax.jvp`` (``unsim-jvp``). UNsim's own compile
+    options, one JAX device (as a user runs it)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
 
     params, config = corridor.unsim_problem(scale, horizon_s)
     out = {"steps": config.tsize, "links": config.n_links}
-    if item == "unsim-grad":
-        tts = lambda p, k: corridor.unsim_measures(p, config, k, differentiable=True)["TTS"]  # noqa: E731
-        timing = common.time_jitted(jax.jit(jax.value_and_grad(tts, argnums=1)), params, jnp.float32(1.0), reps=reps)
+    if item in ("unsim-grad", "unsim-jvp"):
+        tts = lambda k: corridor.unsim_measures(params, config, k, differentiable=True)["TTS"]  # noqa: E731
+        fn = jax.jit(derivative(tts, item.removeprefix("unsim-")))
+        timing = common.time_jitted(fn, jnp.float32(1.0), reps=reps)
         value, grad = timing.pop("output")
         return {**out, **timing, "batch": 1, "measures": {"TTS": float(value), "dTTS_dscale": float(grad)}}
     one = lambda p, k: corridor.unsim_measures(p, config, k)  # noqa: E731
@@ -192,13 +210,14 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
         out["measures"] = {
             k: float(np.mean(measures[k])) for k in (("TTS",) if item == "metanet" else ("VEHARR", "TTS"))
         }
-    elif item == "trafficjax-grad":
+    elif item in ("trafficjax-grad", "trafficjax-jvp"):
         from trafficjax.rollout import use_cpu_cores
         from trafficjax.scenario import parse_scenario
 
         out["devices"] = use_cpu_cores()
-        out.update(_trafficjax_grad(parse_scenario(corridor.scenario_dict(scale)), horizon_s, reps))
-    elif item in ("unsim", "unsim-grad"):
+        scenario = parse_scenario(corridor.scenario_dict(scale))
+        out.update(_trafficjax_grad(scenario, horizon_s, reps, item.removeprefix("trafficjax-")))
+    elif item in ("unsim", "unsim-grad", "unsim-jvp"):
         out.update(_unsim(item, batch, scale, horizon_s, reps))
     elif item in SYM_METANET:
         out.update(_sym_metanet(item, batch, horizon_s, reps))
@@ -257,9 +276,10 @@ def plan_items(
     """(item, batch, scale, horizon) for every measurement; peers missing here are skipped."""
     plan = [("trafficjax", b, 1, horizon_s) for b in batches]
     plan += [(p, 1, 1, horizon_s) for p in ("uxsim", "uxsim-cpp") if available("uxsim")]
-    plan += [("trafficjax-grad", 1, 1, horizon_s)]
+    plan += [("trafficjax-grad", 1, 1, horizon_s), ("trafficjax-jvp", 1, 1, horizon_s)]
     if available("unsim"):
-        plan += [("unsim", b, 1, horizon_s) for b in unsim_batches] + [("unsim-grad", 1, 1, horizon_s)]
+        plan += [("unsim", b, 1, horizon_s) for b in unsim_batches]
+        plan += [("unsim-grad", 1, 1, horizon_s), ("unsim-jvp", 1, 1, horizon_s)]
     plan += [("numpy", b, 1, horizon_s) for b in numpy_batches]
     plan += [("bare", b, 1, horizon_s) for b in batches]
     plan += [("scaling", scaling_batch, s, horizon_s) for s in scales if s != 1]

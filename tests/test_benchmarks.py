@@ -105,3 +105,23 @@ def test_metanet_peer_matches_trafficjax():
     assert first == pytest.approx(10.0 / 3600.0 * 2.0 * 152.5)
     measures = tj.simulate(tj.load_scenario("hegyi2005"), model="metanet", seeds=1, horizon_s=steps * step_s).measures
     assert loop == pytest.approx(float(measures["TTS"][0]), rel=1e-5)
+
+
+def test_derivative_modes_agree_and_pair_each_engines_faster_mode():
+    import jax.numpy as jnp
+
+    from benchmarks.peers_report import ratios
+
+    f = lambda x: x**3  # noqa: E731  d/dx at 2: 12
+    for mode in ("grad", "jvp"):
+        value, slope = run.derivative(f, mode)(jnp.float32(2.0))
+        assert (float(value), float(slope)) == (8.0, 12.0)
+    with pytest.raises(ValueError, match="mode"):
+        run.derivative(f, "hessian")
+    seconds = {"trafficjax-grad": 4.0, "trafficjax-jvp": 1.0, "unsim-grad": 6.0, "unsim-jvp": 3.0}
+    rows = [{"item": k, "batch": 1, "median_s": s, "episodes_per_s": 1 / s} for k, s in seconds.items()]
+    pairs = {x["pair"]: x for x in ratios(rows)}
+    assert pairs["TTS derivative, reverse mode: trafficjax / unsim"]["ratio"] == pytest.approx(1.5)
+    assert pairs["TTS derivative, forward mode: trafficjax / unsim"]["ratio"] == pytest.approx(3.0)
+    fastest = pairs["TTS derivative, each one's faster mode: trafficjax (trafficjax-jvp) / unsim (unsim-jvp)"]
+    assert fastest["ratio"] == pytest.approx(3.0) and fastest["met"]
