@@ -102,6 +102,23 @@ def test_route_counts_deal_each_origin_exactly_and_follow_the_shares():
     assert np.abs(np.cumsum(per_route[:, :3], axis=0) - dealt).max() < 1.0  # within one vehicle of the share
 
 
+def test_the_driver_model_takes_its_headway_from_the_scenarios_tau_link(merge):
+    from trafficjax.sumo.demand import DriverModel
+
+    # merge (tests/conftest.py): 1,800 veh/h/lane, 150 veh/km/lane, 100 km/h; "down" runs at 1,200
+    merge["links"][2].update(capacity_vphpl=1200.0)
+    lowest = DriverModel().resolved(parse_scenario(merge))
+    assert lowest.tau_s == pytest.approx(3.0 - (1000 / 150) / (100 / 3.6), abs=1e-3)  # 3600/1200 − ℓ/v_f
+    merge["sumo"] = {"tau_link": "main"}
+    chosen = DriverModel().resolved(parse_scenario(merge))
+    assert chosen.tau_s == pytest.approx(2.0 - (1000 / 150) / (100 / 3.6), abs=1e-3)  # 3600/1800 − ℓ/v_f
+    assert chosen.length_m == pytest.approx(1000 / 150 - 2.5, abs=1e-3)
+    assert DriverModel(tau_s=1.5).resolved(parse_scenario(merge)).tau_s == 1.5  # --tau wins
+    merge["sumo"] = {"tau_link": "exit"}
+    with pytest.raises(ScenarioError, match=r"sumo\.tau_link.*unknown link 'exit'"):
+        parse_scenario(merge)
+
+
 def test_kendall_tau_by_hand():
     assert kendall_tau([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert kendall_tau([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)

@@ -9,7 +9,13 @@ from pathlib import Path
 def _driver_args(p):
     g = p.add_argument_group("SUMO driver model (see docs/sumo.md)")
     g.add_argument("--car-follow-model", default="Krauss", help="SUMO carFollowModel (default: Krauss)")
-    g.add_argument("--tau", type=float, default=None, help="desired headway τ in s (default: from the FD)")
+    g.add_argument(
+        "--tau",
+        type=float,
+        default=None,
+        help="desired headway τ in s (default: from the FD of the scenario's sumo.tau_link, else of the lowest "
+        "per-lane capacity)",
+    )
     g.add_argument("--min-gap", type=float, default=2.5, help="standstill gap in m (default: 2.5)")
     g.add_argument("--sigma", type=float, default=0.0, help="Krauss dawdling in [0, 1] (default: 0)")
     g.add_argument("--speed-dev", type=float, default=0.0, help="spread of desired speeds (default: 0)")

@@ -194,6 +194,14 @@ class DemandSpec(Strict):
         return self
 
 
+class SumoSpec(Strict):
+    """Hints for the SUMO export (docs/sumo.md); they change nothing in trafficjax's own models."""
+
+    # The link whose FD sets the vehicle type's desired headway τ and length (trafficjax.sumo.DriverModel);
+    # default: the link with the lowest per-lane capacity.
+    tau_link: str | None = Field(default=None, min_length=1)
+
+
 class ScenarioSpec(Strict):
     name: str = Field(min_length=1)
     description: str = ""
@@ -210,6 +218,7 @@ class ScenarioSpec(Strict):
     super_segment_target_m: Positive = 2500.0  # for super_segments: auto
     demand: DemandSpec
     metanet: MetanetSpec | None = None  # METANET parameters (docs/metanet.md); defaults if absent
+    sumo: SumoSpec = SumoSpec()  # SUMO export hints (docs/sumo.md)
 
     @model_validator(mode="before")
     @classmethod

@@ -31,9 +31,10 @@ class DriverModel:
     """SUMO vehicle-type parameters that move the exported network's capacity and jam density.
 
     Defaults: Krauss car following; ``tau_s = None`` derives the desired headway from the FD of
-    the link with the lowest per-lane capacity, τ = 1/Q − ℓ/v_f (the Krauss equilibrium headway
-    τ + ℓ/v equals 1/Q at free speed); ``length_m = None`` sets length + minGap = ℓ = 1000/ρ_J of
-    that link, so a standing queue has the scenario's jam density. ``sigma`` is Krauss's dawdling
+    the scenario's ``sumo.tau_link`` (else the link with the lowest per-lane capacity), τ = 1/Q −
+    ℓ/v_f (the Krauss equilibrium headway τ + ℓ/v equals 1/Q at free speed); ``length_m = None``
+    sets length + minGap = ℓ = 1000/ρ_J of that link, so a standing queue has the scenario's jam
+    density. ``sigma`` is Krauss's dawdling
     (SUMO's default 0.5 lowers capacity; 0 is the deterministic model), ``speed_dev`` the spread
     of desired speeds (SUMO's default 0.1 lowers the measured discharge by 10–20 % on mainz_a60:
     faster vehicles' lane changes open gaps; docs/sumo.md).
@@ -52,7 +53,8 @@ class DriverModel:
         """Fill ``tau_s`` and ``length_m`` from the scenario's FD (see the class docstring)."""
         net = scenario.network
         cap = np.asarray(net.capacity_vphpl)
-        c = int(np.argmin(cap))
+        link = scenario.spec.sumo.tau_link
+        c = int(np.argmin(cap)) if link is None else int(net.topo.link_first_cell[net.topo.link_ids.index(link)])
         spacing_m = 1000.0 / float(net.jam_density_vpkmpl[c])
         length = self.length_m if self.length_m is not None else spacing_m - self.min_gap_m
         if length <= 0:

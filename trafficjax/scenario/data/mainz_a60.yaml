@@ -288,3 +288,5 @@ stochastic_capacity:
   enabled: true
   capacity_cv: 0.00424
   drop_cv: 0.02121
+sumo:
+  tau_link: t12_bottleneck

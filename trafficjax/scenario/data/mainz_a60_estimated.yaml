@@ -124,3 +124,9 @@ demand:
       a63_marienborn: [[0, [2000, 2250]], [1200, [2000, 2250]], [1201, 0]]
       hechtsheim_a: [[0, [1250, 1500]], [1200, [1250, 1500]], [1201, 0]]
       hechtsheim_b: [[0, [1250, 1500]], [1200, [1250, 1500]], [1201, 0]]
+
+# SUMO's one vehicle type takes its headway from the exit bottleneck's FD, the section that sets
+# the corridor's throughput (docs/sumo.md). Here it is also the lowest per-lane capacity; after
+# calibration (mainz_a60.yaml) a ramp is, whose τ would cut the mainline's capacity in SUMO by 40 %.
+sumo:
+  tau_link: t12_bottleneck
