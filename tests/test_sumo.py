@@ -119,6 +119,18 @@ def test_the_driver_model_takes_its_headway_from_the_scenarios_tau_link(merge):
         parse_scenario(merge)
 
 
+def test_lane_change_assertiveness_reaches_the_vehicle_types(merge, tmp_path):
+    from trafficjax.sumo.demand import DriverModel, write_routes
+
+    scenario = parse_scenario(merge)
+    driver = DriverModel(lc_assertive=3.0).resolved(scenario)
+    path = tmp_path / "routes.rou.xml"
+    write_routes(path, np.ones((1, 1)), 60.0, 60.0, [["main", "down"]], [0], driver, 1.0)
+    assert path.read_text().count('lcAssertive="3"') == 2  # the obeying and the free type
+    with pytest.raises(ConfigError, match="lc-assertive"):
+        DriverModel(lc_assertive=0.0).resolved(scenario)
+
+
 def test_kendall_tau_by_hand():
     assert kendall_tau([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert kendall_tau([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)

@@ -19,6 +19,9 @@ def _driver_args(p):
     g.add_argument("--min-gap", type=float, default=2.5, help="standstill gap in m (default: 2.5)")
     g.add_argument("--sigma", type=float, default=0.0, help="Krauss dawdling in [0, 1] (default: 0)")
     g.add_argument("--speed-dev", type=float, default=0.0, help="spread of desired speeds (default: 0)")
+    g.add_argument(
+        "--lc-assertive", type=float, default=1.0, help="lane changers' acceptance of small gaps (default: 1)"
+    )
 
 
 def _common(p):
@@ -68,6 +71,7 @@ def _driver(args):
         min_gap_m=args.min_gap,
         sigma=args.sigma,
         speed_dev=args.speed_dev,
+        lc_assertive=args.lc_assertive,
     )
 
 

@@ -37,7 +37,9 @@ class DriverModel:
     density. ``sigma`` is Krauss's dawdling
     (SUMO's default 0.5 lowers capacity; 0 is the deterministic model), ``speed_dev`` the spread
     of desired speeds (SUMO's default 0.1 lowers the measured discharge by 10–20 % on mainz_a60:
-    faster vehicles' lane changes open gaps; docs/sumo.md).
+    faster vehicles' lane changes open gaps; docs/sumo.md), ``lc_assertive`` the LC2013 lane-change
+    model's willingness to take small gaps (SUMO's default 1; at 3 the calibrated mainz_a60's lane
+    drop discharges 12 % more: docs/sumo.md).
     """
 
     car_follow_model: str = "Krauss"
@@ -48,6 +50,7 @@ class DriverModel:
     accel_mps2: float = 2.6
     decel_mps2: float = 4.5
     speed_dev: float = 0.0
+    lc_assertive: float = 1.0
 
     def resolved(self, scenario: Scenario) -> DriverModel:
         """Fill ``tau_s`` and ``length_m`` from the scenario's FD (see the class docstring)."""
@@ -63,6 +66,8 @@ class DriverModel:
         tau = self.tau_s if self.tau_s is not None else 3600.0 / float(cap[c]) - (length + self.min_gap_m) / v_f
         if not tau > 0:
             raise ConfigError(f"tau_s={tau:.3f} must be > 0 s (give --tau)")
+        if not self.lc_assertive > 0:
+            raise ConfigError(f"lc_assertive={self.lc_assertive:g} must be > 0 (give --lc-assertive)")
         return dataclasses.replace(self, tau_s=round(tau, 3), length_m=round(length, 3))
 
 
@@ -128,6 +133,7 @@ def write_routes(
         "accel": f"{driver.accel_mps2:g}",
         "decel": f"{driver.decel_mps2:g}",
         "speedDev": f"{driver.speed_dev:g}",
+        "lcAssertive": f"{driver.lc_assertive:g}",
         "maxSpeed": "70",
     }
     dist = ET.SubElement(root, "vTypeDistribution", id="tj")
