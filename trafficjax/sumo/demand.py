@@ -34,12 +34,11 @@ class DriverModel:
     the scenario's ``sumo.tau_link`` (else the link with the lowest per-lane capacity), τ = 1/Q −
     ℓ/v_f (the Krauss equilibrium headway τ + ℓ/v equals 1/Q at free speed); ``length_m = None``
     sets length + minGap = ℓ = 1000/ρ_J of that link, so a standing queue has the scenario's jam
-    density. ``sigma`` is Krauss's dawdling
-    (SUMO's default 0.5 lowers capacity; 0 is the deterministic model), ``speed_dev`` the spread
-    of desired speeds (SUMO's default 0.1 lowers the measured discharge by 10–20 % on mainz_a60:
-    faster vehicles' lane changes open gaps; docs/sumo.md), ``lc_assertive`` the LC2013 lane-change
-    model's willingness to take small gaps (SUMO's default 1; at 3 the calibrated mainz_a60's lane
-    drop discharges 12 % more: docs/sumo.md).
+    density. ``sigma`` is Krauss's dawdling (SUMO's default 0.5 lowers capacity; 0 is the
+    deterministic model), ``speed_dev`` the spread of desired speeds (SUMO's default 0.1 lowers the
+    measured discharge by 10–20 % on mainz_a60: faster vehicles' lane changes open gaps;
+    docs/sumo.md), ``lc_assertive`` the LC2013 lane-change model's willingness to take small gaps
+    (SUMO's default 1; at 3 the calibrated mainz_a60's lane drop discharges 12 % more: docs/sumo.md).
     """
 
     car_follow_model: str = "Krauss"
