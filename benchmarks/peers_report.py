@@ -41,10 +41,6 @@ def ratios(rows: list[dict]) -> list[dict]:
     """trafficjax / peer, pair by pair: per episode against one-episode peers (UXsim, sym-metanet's
     loop and ``mapaccum``), at the same batch otherwise."""
     tj = {r["batch"]: r for r in rows if r["item"] == "trafficjax"}
-    derivatives = [r for r in rows if r["item"] in GRADIENT_ITEMS]
-    tj_derivative = {
-        r["item"].removeprefix("trafficjax-"): r for r in derivatives if r["item"].startswith("trafficjax")
-    }
     metanet = {r["batch"]: r for r in rows if r["item"] == "metanet"}
     out = []
     for peer in rows:
@@ -54,9 +50,6 @@ def ratios(rows: list[dict]) -> list[dict]:
             b = peer["batch"]
             out.append(_pair(tj[b], peer, f"trafficjax B={b} / unsim B={b}", UNSIM_TARGETS.get(b)))
             out.append(_same_tts(tj[b], peer, f"TTS: trafficjax / unsim B={b}"))
-        elif peer["item"] in GRADIENT_ITEMS[2:] and (mode := peer["item"].removeprefix("unsim-")) in tj_derivative:
-            name = f"TTS derivative, {MODES[mode]}: trafficjax / unsim"
-            out.append(_pair(tj_derivative[mode], peer, name, UNSIM_TARGETS["grad"]))
         elif peer["item"] in ("numpy", "bare") and peer["batch"] in tj:
             t = tj[peer["batch"]]
             key = "cell_updates_per_s"
@@ -69,14 +62,28 @@ def ratios(rows: list[dict]) -> list[dict]:
         elif peer["item"] == "sym-metanet-map" and peer["batch"] in metanet:
             b = peer["batch"]
             out.append(_pair(metanet[b], peer, f"trafficjax METANET B={b} / sym-metanet-map B={b}"))
-    fastest = {  # what a user who wants the derivative calls: each engine's faster mode
-        engine: min((r for r in derivatives if r["item"].startswith(engine)), key=lambda r: r["median_s"], default=None)
-        for engine in ("trafficjax", "unsim")
-    }
-    if None not in fastest.values() and len(derivatives) > 2:
-        ours, theirs = fastest["trafficjax"], fastest["unsim"]
-        name = f"TTS derivative, each one's faster mode: trafficjax ({ours['item']}) / unsim ({theirs['item']})"
-        out.append(_pair(ours, theirs, name, UNSIM_TARGETS["grad"]))
+    return out + _derivative_pairs(rows)
+
+
+def _derivative_pairs(rows: list[dict]) -> list[dict]:
+    """trafficjax / UNsim on the TTS derivative, mode by mode, and each engine's faster mode
+    against the other's (what a user who wants the derivative calls) when either was measured in both modes."""
+    by_engine: dict[str, dict[str, dict]] = {"trafficjax": {}, "unsim": {}}
+    for r in rows:
+        if r["item"] in GRADIENT_ITEMS:
+            engine, mode = r["item"].rsplit("-", 1)
+            by_engine[engine][mode] = r
+    ours, theirs = by_engine["trafficjax"], by_engine["unsim"]
+    target = UNSIM_TARGETS["grad"]
+    out = [
+        _pair(ours[m], theirs[m], f"TTS derivative, {MODES[m]}: trafficjax / unsim", target)
+        for m in ours
+        if m in theirs
+    ]
+    if ours and theirs and len(ours) + len(theirs) > 2:
+        fast, peer = (min(d.values(), key=lambda r: r["median_s"]) for d in (ours, theirs))
+        name = f"TTS derivative, each one's faster mode: trafficjax ({fast['item']}) / unsim ({peer['item']})"
+        out.append(_pair(fast, peer, name, target))
     return out
 
 

@@ -104,7 +104,7 @@ def derivative(fn, mode: str):
     raise ValueError(f"unknown derivative mode {mode!r}")
 
 
-def _trafficjax_grad(scenario, horizon_s: float, reps: int, mode: str) -> dict:
+def _trafficjax_derivative(scenario, horizon_s: float, reps: int, mode: str) -> dict:
     """The derivative (``derivative(mode)``) of one episode's TTS with respect to a scale on every
     demand knot."""
     import jax
@@ -216,7 +216,7 @@ def worker(item: str, batch: int, scale: int, horizon_s: float, reps: int, dqn_u
 
         out["devices"] = use_cpu_cores()
         scenario = parse_scenario(corridor.scenario_dict(scale))
-        out.update(_trafficjax_grad(scenario, horizon_s, reps, item.removeprefix("trafficjax-")))
+        out.update(_trafficjax_derivative(scenario, horizon_s, reps, item.removeprefix("trafficjax-")))
     elif item in ("unsim", "unsim-grad", "unsim-jvp"):
         out.update(_unsim(item, batch, scale, horizon_s, reps))
     elif item in SYM_METANET:
