@@ -131,6 +131,41 @@ def test_lane_change_assertiveness_reaches_the_vehicle_types(merge, tmp_path):
         DriverModel(lc_assertive=0.0).resolved(scenario)
 
 
+def test_a_metering_rate_is_released_vehicle_by_vehicle():
+    from trafficjax.control.base import Control
+    from trafficjax.sumo.loop import METER_BANK_VEH, _signal_states
+
+    control = Control(
+        speed_limit_kmh=np.zeros(0),
+        ramp_green=np.array([0.25, 1.0, 0.0, 0.5]),
+        ramp_cycle_s=np.array([0.0, 0.0, 0.0, 60.0]),
+        ramp_offset_s=np.zeros(4),
+    )
+    sat, allowance = np.full(4, 1800.0), np.ones(4)  # g = 0.25: 450 veh/h, 0.125 veh per 1-s step
+
+    def shown(t_s, crossed):
+        return _signal_states(control, t_s, 1.0, sat, allowance, np.array([crossed, 0, 0, 0]))
+
+    assert shown(0.0, 0) == [True, True, False, True]  # allowance 1.125: green; always green, red; plan
+    assert shown(1.0, 1) == [False, True, False, True]  # one vehicle crossed: 0.25 left, red
+    assert [shown(float(t), 0)[0] for t in range(2, 8)] == [False] * 5 + [True]  # green once a vehicle has accrued
+    assert allowance[0] == pytest.approx(1.0)
+    assert shown(8.0, 2)[0] is False and allowance[0] == pytest.approx(-0.875)  # a second ran the red
+    assert shown(40.0, 0)[3] is False  # the plan: green for 30 s of each 60 s
+    for _ in range(100):
+        shown(50.0, 0)
+    assert allowance[0] == METER_BANK_VEH  # an empty ramp banks at most this much
+
+
+def test_the_metered_ramp_discharges_the_commanded_rate(tmp_path, sumolib):
+    run = run_episode("merge_2to1", "alinea:K_R=0,min_rate_vph=600,max_rate_vph=601", tmp_path, horizon_s=600.0)
+    signal_cells = np.asarray(load_scenario("merge_2to1").network.topo.signal_cell)
+    released = run.outflow_vph[2:, signal_cells]  # both inputs queue from the second minute
+    assert released.mean(axis=0) == pytest.approx([600.0] * len(signal_cells), rel=0.03)
+    with pytest.raises(ConfigError, match="without one"):
+        export("merge_2to1", tmp_path / "a,b")
+
+
 def test_kendall_tau_by_hand():
     assert kendall_tau([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
     assert kendall_tau([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)

@@ -9,6 +9,7 @@ between each macroscopic model and SUMO.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -53,11 +54,11 @@ def sumo_values(scenario, chosen: dict[str, str], seeds: int, workdir: Path, pro
     """Per-seed SUMO measures ``values[label][measure]`` (arrays over seeds) and the wall time."""
     values, wall = {}, 0.0
     for label, spec in chosen.items():
-        runs = []
+        runs, folder = [], workdir / re.sub(r"[^A-Za-z0-9._-]", "_", label)  # SUMO splits paths at ','
         for i in range(seeds):
             if progress:
                 progress(f"sumo {label} episode {i}")
-            run = run_episode(scenario, spec, workdir / label.replace(":", "_") / str(i), episode=i, **kwargs)
+            run = run_episode(scenario, spec, folder / str(i), episode=i, **kwargs)
             runs.append(run.measures)
             wall += run.wall_s
         values[label] = {m: np.array([r[m] for r in runs]) for m in runs[0]}

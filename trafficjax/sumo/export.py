@@ -137,6 +137,8 @@ def export(
         if abs(value / step_length_s - round(value / step_length_s)) > 1e-9:
             raise ConfigError(f"the scenario's {name} ({value:g} s) is not a whole number of SUMO steps")
     out = Path(out)
+    if "," in str(out):  # SUMO reads comma-separated lists of files
+        raise ConfigError(f"SUMO work directory {str(out)!r}: SUMO splits file names at ','; choose a path without one")
     out.mkdir(parents=True, exist_ok=True)
     driver = driver.resolved(sc)
     layout, plain = build_plain_xml(sc, net, out, horizon)

@@ -10,8 +10,12 @@ as in ``rollout.make_episode``) and applies:
   With compliance p < 1 a share 1 − p of vehicles (vType ``tj_free``) ignores them: their speed
   factor is raised to (speed in force)/(limit) on every limited edge they enter;
 - ramp signals: a fixed-time plan (``ramp_cycle_s > 0``) is shown second by second; a metering
-  rate (cycle 0, ALINEA) becomes one-car-per-green metering, a 2 s green every 3600·lanes/(g·sat) s
-  (g the commanded share, sat the stop line's saturation flow), permanently green at g ≈ 1.
+  rate (cycle 0: ALINEA, MPC) r = g·sat (g the commanded share, sat the stop line's saturation flow)
+  is released vehicle by vehicle: the meter's allowance grows by r·Δt each step (at most
+  ``METER_BANK_VEH``), each vehicle that crosses the stop line spends one, and the signal is green
+  while the allowance covers a vehicle, so the ramp discharges r whenever it has a queue — the
+  fluid valve of CTM's merge, one car per green at low rates (Papageorgiou & Kotsialos 2002, IEEE
+  T-ITS 3(4)). Permanently green at g ≈ 1, red at g ≈ 0.
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from trafficjax.sumo.demand import DriverModel, check_compliance, origin_of
 from trafficjax.sumo.export import STEP_LENGTH_S, Export, export
 from trafficjax.sumo.measures import read_summary
 
-GREEN_PULSE_S = 2.0  # one-car-per-green metering
+METER_BANK_VEH = 2.0  # most allowance a metered ramp banks while it has no queue (veh)
 _JITTED: dict[str, object] = {}  # controller spec -> jitted act (a crosscheck runs each spec many times)
 
 
@@ -81,6 +85,7 @@ class _Cells:
                 libsumo.edge.subscribe(e, [libsumo.LAST_STEP_VEHICLE_ID_LIST, libsumo.LAST_STEP_MEAN_SPEED])
         self.n = n_cells
         self.ids: list[set] = [set() for _ in range(n_cells)]
+        self.left = np.zeros(n_cells)  # vehicles that left each cell in the last step
         self.reset()
 
     def reset(self):
@@ -101,8 +106,9 @@ class _Cells:
                 now[c].update(ids)
                 speed_sum[c] += len(ids) * res[speed_key]
         entered = [b - a for a, b in zip(self.ids, now, strict=True)]
+        self.left = np.array([len(a - b) for a, b in zip(self.ids, now, strict=True)], np.float64)
         self.inflow += [len(x) for x in entered]
-        self.outflow += [len(a - b) for a, b in zip(self.ids, now, strict=True)]
+        self.outflow += self.left
         counts = np.array([len(x) for x in now], np.float64)
         self.vht += counts * dt_s / 3600.0
         self.vkt += speed_sum * 3.6 * dt_s / 3600.0
@@ -120,8 +126,12 @@ def _leads_to(libsumo, edge: str) -> str:
     return edge
 
 
-def _signal_states(control: Control, t_s: float, saturation_vph: np.ndarray, lanes: list[int]) -> list[bool]:
-    """Green (True) or red for each ramp signal at time ``t_s`` (see the module docstring)."""
+def _signal_states(control: Control, t_s: float, dt_s: float, saturation_vph, allowance, crossed) -> list[bool]:
+    """Green (True) or red for each ramp signal over the step from ``t_s`` (see the module docstring).
+
+    ``allowance`` (R,) veh is the metering allowance, updated in place: ``crossed`` (R,) vehicles
+    crossed each stop line in the last step, and the commanded rate adds g·sat·Δt.
+    """
     green = np.asarray(control.ramp_green, np.float64)
     cycle = np.asarray(control.ramp_cycle_s, np.float64)
     offset = np.asarray(control.ramp_offset_s, np.float64)
@@ -130,10 +140,11 @@ def _signal_states(control: Control, t_s: float, saturation_vph: np.ndarray, lan
         if cycle[r] > 0:
             states.append(bool(np.mod(t_s - offset[r], cycle[r]) < g * cycle[r]))
         elif g >= 0.999 or g <= 0.001:
+            allowance[r] = 1.0
             states.append(bool(g >= 0.999))
         else:
-            period = 3600.0 * lanes[r] / (g * saturation_vph[r])
-            states.append(bool(period <= GREEN_PULSE_S or np.mod(t_s, period) < GREEN_PULSE_S))
+            allowance[r] = min(allowance[r] - crossed[r] + g * saturation_vph[r] * dt_s / 3600.0, METER_BANK_VEH)
+            states.append(bool(allowance[r] >= 1.0))
     return states
 
 
@@ -203,6 +214,8 @@ def run_episode(
         zeros_c, zeros_o = np.zeros(topo.n_cells), np.zeros(topo.n_origins)
         obs = _observation(0.0, zeros_c, free_kmh, zeros_c, zeros_c, zeros_o, zeros_o)
         signal_shown: list[bool | None] = [None] * topo.n_signals
+        signal_cell = np.asarray(topo.signal_cell)
+        allowance = np.ones(topo.n_signals)
         history = []
         for j in range(n_int):
             control, cstate = act(net, obs, cstate, control_keys[j])
@@ -218,7 +231,8 @@ def run_episode(
             k_end = min((j + 1) * steps, total)
             for k in range(j * steps, k_end):
                 t_s = k * ex.step_length_s
-                for r, green in enumerate(_signal_states(control, t_s, saturation, ex.layout.signal_lanes)):
+                shown = _signal_states(control, t_s, ex.step_length_s, saturation, allowance, cells.left[signal_cell])
+                for r, green in enumerate(shown):
                     if green != signal_shown[r]:
                         state = ("G" if green else "r") * ex.layout.signal_lanes[r]
                         libsumo.trafficlight.setRedYellowGreenState(ex.layout.signal_tls[r], state)
