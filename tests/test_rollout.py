@@ -184,3 +184,20 @@ def test_pattern_that_ends_with_a_step_adds_rate_times_duration(road):
     run = batched_rollout(CTM, no_control(), 720.0)
     totals = served(run(scenario.network, scenario.demand(), seed_keys(0, 1)).measures)
     np.testing.assert_allclose(totals, 1800 * 504 / 3600, rtol=1e-5)
+
+
+def test_reverse_mode_equals_forward_mode_through_the_rematerialised_steps(merge_2to1):
+    """The steps are recomputed in reverse mode (``jax.checkpoint``); the derivative of TTS with
+    respect to a demand scale must still be the forward-mode one, over a congested merge."""
+    net, demand = merge_2to1.network, merge_2to1.demand("high")
+    episode = make_episode(CTM, no_control(), HORIZON_S)
+    keys = seed_keys(0, 2)
+
+    def tts(scale):
+        scaled = demand.replace(low_vph=demand.low_vph * scale, high_vph=demand.high_vph * scale)
+        return episode(net, scaled, keys).measures["TTS"].sum()
+
+    value, reverse = jax.jit(jax.value_and_grad(tts))(jnp.float32(1.2))
+    _, forward = jax.jit(lambda s: jax.jvp(tts, (s,), (jnp.ones_like(s),)))(jnp.float32(1.2))
+    assert float(reverse) > 0.0
+    np.testing.assert_allclose(reverse, forward, rtol=1e-5)
