@@ -197,7 +197,7 @@ def test_reverse_mode_equals_forward_mode_through_the_rematerialised_steps(merge
         scaled = demand.replace(low_vph=demand.low_vph * scale, high_vph=demand.high_vph * scale)
         return episode(net, scaled, keys).measures["TTS"].sum()
 
-    value, reverse = jax.jit(jax.value_and_grad(tts))(jnp.float32(1.2))
+    _, reverse = jax.jit(jax.value_and_grad(tts))(jnp.float32(1.2))
     _, forward = jax.jit(lambda s: jax.jvp(tts, (s,), (jnp.ones_like(s),)))(jnp.float32(1.2))
     assert float(reverse) > 0.0
     np.testing.assert_allclose(reverse, forward, rtol=1e-5)

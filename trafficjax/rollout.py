@@ -176,7 +176,7 @@ def run_interval(model: Model, problem: Problem, state: SimState, control, total
 
     carry = (state.model, metrics.CellSums.zeros(net, batch))
     # Reverse mode recomputes each step instead of storing its residuals: a TTS gradient on the
-    # corridor is 25-35 % faster; forward runs and forward mode are unchanged (docs/performance.md).
+    # corridor is 25-40 % faster; forward runs and forward mode are unchanged (docs/performance.md).
     remat_step = jax.checkpoint(substep, prevent_cse=False)  # scan already keeps steps apart
     (model_state, sums), rows = jax.lax.scan(remat_step, carry, (jnp.arange(steps), new_vehicles))
     acc = metrics.fold(net, state.acc, sums)  # measures' terms summed over cells once per interval
