@@ -70,6 +70,8 @@ def _check_topology(spec: ScenarioSpec, source: str) -> tuple[dict, dict]:
         if o.link in origin_links:
             _fail(source, f"origins[{i}].link", f"link {o.link!r} already has origin {origin_links[o.link]!r}")
         origin_links[o.link] = o.id
+    if spec.sumo.tau_link is not None and spec.sumo.tau_link not in links:
+        _fail(source, "sumo.tau_link", f"unknown link {spec.sumo.tau_link!r}; known: {sorted(links)}")
     dest_links = set()
     for i, d in enumerate(spec.destinations):
         if d.link not in links:
@@ -270,10 +272,6 @@ def compile_network(
     _, downstream = _check_topology(spec, source)
     _check_time(spec, source)
     _check_signals(spec, downstream, source)
-    if spec.sumo.tau_link is not None and spec.sumo.tau_link not in {lk.id for lk in spec.links}:
-        _fail(
-            source, "sumo.tau_link", f"unknown link {spec.sumo.tau_link!r}; known: {sorted(lk.id for lk in spec.links)}"
-        )
     counts = cells_per_link(spec, source)
     order = _topological_links(spec, downstream)
     starts = np.cumsum([0] + [counts[lid] for lid in order])

@@ -56,7 +56,7 @@ class DriverModel:
         net = scenario.network
         cap = np.asarray(net.capacity_vphpl)
         link = scenario.spec.sumo.tau_link
-        c = int(np.argmin(cap)) if link is None else int(net.topo.link_first_cell[net.topo.link_ids.index(link)])
+        c = int(np.argmin(cap)) if link is None else int(net.topo.link_cells(link)[0])
         spacing_m = 1000.0 / float(net.jam_density_vpkmpl[c])
         length = self.length_m if self.length_m is not None else spacing_m - self.min_gap_m
         if length <= 0:
