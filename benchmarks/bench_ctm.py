@@ -27,6 +27,11 @@ rounds, and each item reports the median over all its timed calls. Items:
       python benchmarks/bench_ctm.py --items engine classes-2 --batches 1024 --rounds 3 \
           --baseline-tree /tmp/main --out benchmarks/results/ctm_classes.json
 
+- ``second-2``: the ``engine`` rollout (one class) with a rider class that has its own
+  vehicles, flows and per-cell measure sums and shares everything else (``_second_class_rider``):
+  a lower bound on what a second class costs (``classes-2`` over ``engine``) whatever the
+  multi-class model, as it leaves out the mixture;
+
   ``--chunk-cell-episodes N`` sets the rollout's chunk size (cells × classes × episodes) for
   every item; each row records the episodes per chunk it ran (``chunk_episodes``).
 """
@@ -43,7 +48,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks import common  # noqa: E402
 
 SCENARIO = "mainz_a60"  # the default; --scenario another (e.g. mainz_a60_estimated, the pre-calibration corridor)
-ITEMS = ("engine", "bare", "engine-2dev", "engine-vmap", "spread-on", "spread-off", "classes-2")
+ITEMS = ("engine", "bare", "engine-2dev", "engine-vmap", "spread-on", "spread-off", "classes-2", "second-2")
 # The two classes of the study's corridor (design.md): cars, and ~9 % HGVs at 15-25 km/h taking two car spaces.
 TWO_CLASSES = [
     {"id": "car", "pce": 1.0, "length_m": 4.5, "share": 0.91},
@@ -61,6 +66,56 @@ def _rollout(item: str, horizon_s: float):
 
     model = CTM._replace(batch_last=False) if item == "engine-vmap" else CTM
     return batched_rollout(model, no_control(), horizon_s)
+
+
+def _second_class_rider() -> None:
+    """Make this process's rollouts carry a rider class along the one class (the ``second-2``
+    item): what a second class needs of its own when everything it shares with the first is free
+    (no mixture, no held speed, no split). Each step the rider's vehicles (C, *B) send a tenth of
+    the cell's outflow (at most what they hold), receive their upstream cell's rider outflow (a
+    gather on the cell axis; a tenth of the inflow where a cell has no upstream cell), move at
+    their space-mean speed, and add the six terms of ``metrics._cell_terms`` to six more (C, *B)
+    sums, as ``metrics.CellSums.add`` does for each class; ``fold`` reduces the sums over cells
+    into the episode's VHT times 0 (XLA keeps a float product by 0, so the work stays in the
+    program). The rider rides in ``CellSums``, so its vehicles restart from zero each control
+    interval: the cost, not the values, is what the item measures."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from trafficjax import metrics
+    from trafficjax.batching import trailing
+
+    zeros, add, fold = metrics.CellSums.zeros.__func__, metrics.CellSums.add, metrics.fold
+    names = metrics._SUMMED
+
+    def zeros_with_rider(cls, net, batch=()):
+        rider = {name: jnp.zeros((net.topo.n_cells, *batch), jnp.float32) for name in (*names, "vehicles")}
+        return zeros(cls, net, batch).replace(classes=rider)
+
+    def add_with_rider(self, net, state, flows, arrivals_veh, arrival_share=None):
+        out = add(self.replace(classes=None), net, state, flows, arrivals_veh, arrival_share)
+        n_batch = jnp.ndim(state.vehicles) - 1
+        up = net.topo.upstream_cell
+        has_up = trailing(up >= 0, n_batch)
+        vehicles = self.classes["vehicles"]
+        sent = jnp.minimum(0.1 * flows.outflow_veh, jnp.maximum(vehicles, 0.0))
+        received = jnp.where(has_up, sent[np.maximum(up, 0).astype(np.uint32)], 0.1 * flows.inflow_veh)
+        occupied = vehicles > 1e-6
+        length_per_h = trailing(net.length_km, n_batch) * (3600.0 / net.sim.dt_s)
+        speed = jnp.where(occupied, sent * length_per_h / jnp.where(occupied, vehicles, 1.0), flows.speed_kmh)
+        speed = jnp.minimum(speed, flows.desired_speed_kmh)
+        terms = metrics._cell_terms(net, vehicles, speed, flows.desired_speed_kmh, received)
+        rider = {name: self.classes[name] + terms[name] for name in names}
+        return out.replace(classes={**rider, "vehicles": vehicles + received - sent})
+
+    def fold_with_rider(net, acc, sums):
+        folded = fold(net, acc, sums.replace(classes=None))
+        rider = sum(x.sum(axis=0) for x in sums.classes.values())
+        return folded.replace(vht=folded.vht + 0.0 * rider)
+
+    metrics.CellSums.zeros = classmethod(zeros_with_rider)
+    metrics.CellSums.add = add_with_rider
+    metrics.fold = fold_with_rider
 
 
 def worker(
@@ -81,6 +136,8 @@ def worker(
     devices = 2 if item == "engine-2dev" else 1
     if jax.local_device_count() != devices:
         raise RuntimeError(f"{item} needs {devices} devices, found {jax.local_device_count()}")
+    if item == "second-2":
+        _second_class_rider()
     if item == "classes-2":
         from trafficjax.scenario.load import parse_scenario, read_scenario_data
 
@@ -286,7 +343,8 @@ def main(argv=None) -> int:
     print(table(rows))
     by = {(r["item"], r["batch"]): r for r in rows}
     for r in rows:
-        if r["item"] in ("classes-2", "engine" + BASELINE, "classes-2" + BASELINE) and ("engine", r["batch"]) in by:
+        compared = ("classes-2", "second-2", "engine" + BASELINE, "classes-2" + BASELINE)
+        if r["item"] in compared and ("engine", r["batch"]) in by:
             base = by[("engine" + BASELINE if r["item"] == "classes-2" + BASELINE else "engine", r["batch"])]
             ratio, cpu = r["median_s"] / base["median_s"], r["median_cpu_s"] / base["median_cpu_s"]
             ms = r["median_s"] * 1e3

@@ -43,15 +43,18 @@ def test_corridor_unsim_matches_trafficjax():
 
 def test_bench_ctm_quick(tmp_path):
     out = tmp_path / "ctm.json"
-    assert bench_ctm.main(["--quick", "--batches", "8", "--items", "engine", "engine-2dev", "--out", str(out)]) == 0
+    items = ["engine", "engine-2dev", "second-2"]
+    assert bench_ctm.main(["--quick", "--batches", "8", "--items", *items, "--out", str(out)]) == 0
     rows = json.loads(out.read_text())["rows"]
     by = {(r["item"], r["batch"]): r for r in rows}
-    assert set(by) == {("engine", 8), ("engine-2dev", 8)}
+    assert set(by) == {(item, 8) for item in items}
     for row in rows:
         assert row["episodes_per_s"] > 0 and row["cell_updates_per_s"] > 0 and row["peak_rss_mb"] > 0
-    # Two devices split the batch and give the same measures as one.
-    for name in ("VEHARR", "TTS"):
-        assert by[("engine-2dev", 8)]["measures_mean"][name] == pytest.approx(by[("engine", 8)]["measures_mean"][name])
+    # Two devices split the batch and give the same measures as one; the floor item's rider class
+    # leaves the one class's measures as they are (a NaN or inf in its sums would not).
+    for item in ("engine-2dev", "second-2"):
+        for name in ("VEHARR", "TTS"):
+            assert by[(item, 8)]["measures_mean"][name] == pytest.approx(by[("engine", 8)]["measures_mean"][name])
 
 
 def test_peers_quick(tmp_path):
