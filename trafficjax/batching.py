@@ -3,10 +3,13 @@
 A batch-last rollout keeps the episodes on the trailing axes of every per-cell array
 (``vehicles`` (C, *B)), where per-cell work vectorises over episodes. Parameters are (C,)- or
 (N, K)-led, so they need unit axes appended to broadcast; functions of one episode are vmapped
-over each trailing axis.
+over each trailing axis. Sums over the leading class axis of multi-class arrays are here too.
 """
 
 from __future__ import annotations
+
+import functools
+import operator
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +21,19 @@ def trailing(x, n: int):
     arrays. Static numpy arrays stay numpy, so they reach XLA as constants."""
     reshape = np.reshape if isinstance(x, np.ndarray) else jnp.reshape
     return reshape(x, np.shape(x) + (1,) * n)
+
+
+def add_all(xs):
+    """x_0 + x_1 + … of a sequence of arrays, left to right: XLA fuses the adds into the
+    neighbouring elementwise work, where a reduction over a class axis is a kernel of its own on
+    CPUs (an XNNPACK fusion), which measured slower (docs/multiclass.md, "Cost")."""
+    return functools.reduce(operator.add, xs)
+
+
+def class_sum(x):
+    """Σ_u x[u] over the leading (class) axis of a (K, …) array as ``add_all`` of its slices; the
+    one class itself when K = 1."""
+    return add_all([x[u] for u in range(x.shape[0])])
 
 
 def columns(like):

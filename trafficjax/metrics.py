@@ -6,15 +6,13 @@ Accumulated inside the rollout scan, so memory stays flat however long the episo
 from __future__ import annotations
 
 import dataclasses
-import functools
-import operator
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from trafficjax.batching import trailing
+from trafficjax.batching import add_all, trailing
 from trafficjax.model import StepFlows
 from trafficjax.network import Network
 
@@ -105,11 +103,6 @@ def _cell_terms(net: Network, vehicles, v, desired, inflow_veh) -> dict[str, jax
     }
 
 
-def _total(xs: list[jax.Array]) -> jax.Array:
-    """x_0 + x_1 + ... (a sum over classes as elementwise adds, not a reduction kernel)."""
-    return functools.reduce(operator.add, xs)
-
-
 @struct.dataclass
 class ClassSums:
     """Per class, an interval's sums of the measures' terms in each cell (C, *B) and at each
@@ -189,8 +182,8 @@ class CellSums:
                 for u in range(flows.class_outflow_veh.shape[0])
             ]
             summed = {name: getattr(self, name) for name in _SUMMED}  # totals per cell: only vht, vkt (observe)
-            summed["vht"] = self.vht + _total([terms["vht"] for terms in per_class])
-            summed["vkt"] = self.vkt + _total([terms["vkt"] for terms in per_class])
+            summed["vht"] = self.vht + add_all([terms["vht"] for terms in per_class])
+            summed["vkt"] = self.vkt + add_all([terms["vkt"] for terms in per_class])
             c = self.classes
             arrived_u = arrivals_veh[None] * jnp.moveaxis(arrival_share, 1, 0)  # (K, O, *B)
             origins = {
@@ -241,7 +234,7 @@ def fold(net: Network, acc: Accumulators, sums: CellSums) -> Accumulators:
     classes = Accumulators(
         **{name: getattr(acc.classes, name) + jnp.stack([e[name] for e in each]) for name in _FIELDS}
     )
-    totals = {name: getattr(acc, name) + _total([e[name] for e in each]) for name in _FIELDS}
+    totals = {name: getattr(acc, name) + add_all([e[name] for e in each]) for name in _FIELDS}
     return Accumulators(**totals, classes=classes)
 
 

@@ -7,11 +7,10 @@ instead of reductions over a short axis.
 """
 
 import functools
-import operator
 
 import jax.numpy as jnp
 
-from trafficjax.batching import trailing
+from trafficjax.batching import add_all, trailing
 
 
 def _slots(x) -> list:
@@ -21,7 +20,7 @@ def _slots(x) -> list:
 
 def slot_sum(x):
     """Σ_k x[:, k] of an (N, K, ...) array, as K − 1 elementwise additions."""
-    return functools.reduce(operator.add, _slots(x))
+    return add_all(_slots(x))
 
 
 def priority_merge(demand, priority, supply):
@@ -33,18 +32,17 @@ def priority_merge(demand, priority, supply):
     """
     d, p = _slots(demand), _slots(jnp.asarray(priority))
     slots = range(len(d))
-    total = functools.partial(functools.reduce, operator.add)
     # θ_k = D_k / p_k; padded slots carry priority 0 and demand 0.
     ratio = [jnp.where(p[k] > 0, d[k] / jnp.where(p[k] > 0, p[k], 1.0), 0.0) for k in slots]
 
     def passed(theta):  # g(θ) = Σ_k min(D_k, θ·p_k)
-        return total([jnp.minimum(d[k], theta * p[k]) for k in slots])
+        return add_all([jnp.minimum(d[k], theta * p[k]) for k in slots])
 
     # θ_lo: the largest breakpoint θ_k with g(θ_k) ≤ S (0 if none); g is linear above it.
     theta_lo = functools.reduce(jnp.maximum, [jnp.where(passed(r) <= supply, r, 0.0) for r in ratio])
-    open_share = total([jnp.where(ratio[k] > theta_lo, p[k], 0.0) for k in slots])
+    open_share = add_all([jnp.where(ratio[k] > theta_lo, p[k], 0.0) for k in slots])
     theta = theta_lo + (supply - passed(theta_lo)) / jnp.maximum(open_share, 1e-12)
-    free = total(d) <= supply
+    free = add_all(d) <= supply
     return jnp.stack([jnp.where(free, d[k], jnp.minimum(d[k], theta * p[k])) for k in slots], axis=1)
 
 

@@ -20,12 +20,11 @@ w and ρ_J (PCE/km/lane) are the cell's. With ρ̄ = Σ p_u ρ_u:
 from __future__ import annotations
 
 import functools
-import operator
 
 import jax
 import jax.numpy as jnp
 
-from trafficjax.batching import trailing
+from trafficjax.batching import add_all, class_sum, trailing
 from trafficjax.ctm import fd
 from trafficjax.ctm.nodes import Cells, boundaries, node_flows
 from trafficjax.ctm.state import CTMState
@@ -42,17 +41,6 @@ WAITING_FLOOR_PCE = 1e-6
 HELD_SPEED_FLOOR_KMH = 1e-3  # U floored for the outflow split only: at jam the split tends to FIFO ∝ p_u ρ_u
 
 
-def _total(xs):
-    return functools.reduce(operator.add, xs)
-
-
-def _class_sum(x):
-    """Σ over the leading (class) axis of a (K, C, *B) array as adds of its K slices, which XLA
-    fuses into the neighbouring elementwise work; a reduction over that axis is a kernel of its
-    own on CPUs (an XNNPACK fusion). Used where it measured faster (docs/multiclass.md, "Cost")."""
-    return _total([x[u] for u in range(x.shape[0])])
-
-
 def equilibrium_speed(pce_density, free_speed_kmh, wave_kmh, jam_pce):
     """The held speed U (C, *B) of Logghe & Immers (2008): the largest U with
     Σ_u p_u ρ_u min(v_u, U) ≤ w·(ρ_J − ρ̄), inf in the free regime.
@@ -63,16 +51,16 @@ def equilibrium_speed(pce_density, free_speed_kmh, wave_kmh, jam_pce):
     """
     k = pce_density.shape[0]
     prho, v = [pce_density[u] for u in range(k)], [free_speed_kmh[u] for u in range(k)]
-    room = jnp.maximum(wave_kmh * (jam_pce - _total(prho)), 0.0)  # w(ρ_J − ρ̄), PCE/h/lane
+    room = jnp.maximum(wave_kmh * (jam_pce - add_all(prho)), 0.0)  # w(ρ_J − ρ̄), PCE/h/lane
     if k == 2:  # the same U in fewer operations (see ``_held_two``)
         return _held_two(prho, v, room)
 
     def g(speed):
-        return _total([prho[u] * jnp.minimum(v[u], speed) for u in range(k)])
+        return add_all([prho[u] * jnp.minimum(v[u], speed) for u in range(k)])
 
-    free = _total([prho[u] * v[u] for u in range(k)]) <= room
+    free = add_all([prho[u] * v[u] for u in range(k)]) <= room
     u_lo = functools.reduce(jnp.maximum, [jnp.where(g(v[u]) <= room, v[u], 0.0) for u in range(k)])
-    slope = _total([jnp.where(v[u] > u_lo, prho[u], 0.0) for u in range(k)])
+    slope = add_all([jnp.where(v[u] > u_lo, prho[u], 0.0) for u in range(k)])
     held = u_lo + (room - g(u_lo)) / jnp.maximum(slope, 1e-9)
     return jnp.where(free, jnp.inf, held)
 
@@ -128,9 +116,9 @@ def step_classes(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTM
     lane_km = col(net.length_km * net.lanes)
     pce = trailing(net.class_pce, 1 + len(batch))  # (K, 1, ...)
     prho = pce * jnp.maximum(n_veh / lane_km, 0.0)  # p_u·ρ_u, PCE/km/lane
-    rho_bar = _class_sum(prho)
+    rho_bar = class_sum(prho)
     speed_u = fd.class_free_speed(net, inputs.speed_limit_kmh, net.compliance)  # v_u (K, C, *B)
-    free_flow = _class_sum(prho * speed_u)  # Σ p_u ρ_u v_u, PCE/h/lane
+    free_flow = class_sum(prho * speed_u)  # Σ p_u ρ_u v_u, PCE/h/lane
     fastest = functools.reduce(jnp.maximum, [speed_u[u] for u in range(k)])
     v_bar = (free_flow + MEAN_SPEED_WEIGHT_PCE * fastest) / (rho_bar + MEAN_SPEED_WEIGHT_PCE)
     capacity = fd.limited_capacity(v_bar, wave, jam)  # Q(v̄), PCE/h/lane: the slow-vehicle effect
@@ -148,7 +136,7 @@ def step_classes(net: Network, state: CTMState, inputs: StepInputs) -> tuple[CTM
     # Each cell's outflow split by class ∝ its equilibrium class PCE flows p_u ρ_u min(v_u, U).
     held = jnp.maximum(equilibrium_speed(prho, speed_u, wave, jam), HELD_SPEED_FLOOR_KMH)
     class_flow = [prho[u] * jnp.minimum(speed_u[u], held) for u in range(k)]
-    flow_pce = jnp.maximum(_total(class_flow), 1e-12)
+    flow_pce = jnp.maximum(add_all(class_flow), 1e-12)
     split = _by_class([f / flow_pce for f in class_flow])
     # veh/h of each class; at most what the cell holds (a guard: the split keeps y_u·dt ≤ n_u under CFL)
     out_u = jnp.minimum(split * outflow_pce / pce, jnp.maximum(n_veh, 0.0) / dt_h)

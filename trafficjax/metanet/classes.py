@@ -7,17 +7,10 @@ without classes runs exactly the single-class arithmetic: no x·(y/x), no weight
 
 from __future__ import annotations
 
-import functools
-import operator
-
 import jax.numpy as jnp
 
+from trafficjax.batching import class_sum
 from trafficjax.ctm.fd import class_free_speed
-
-
-def class_sum(x):
-    """Σ_u x[u] over the leading class axis as explicit adds (the one class itself)."""
-    return functools.reduce(operator.add, [x[u] for u in range(x.shape[0])])
 
 
 def effective_density(rho, pce):

@@ -7,15 +7,14 @@ Speed terms return the change of the segment speed over one step, so
 v(k+1) = v + relaxation + convection − anticipation − merging − lane_drop.
 """
 
-import functools
-import operator
-
 import jax.numpy as jnp
+
+from trafficjax.batching import add_all
 
 
 def slot_sum(x):
     """Σ_k x[:, k] of a (C, K, *B) array as explicit adds: XLA fuses them, a reduce it does not."""
-    return functools.reduce(operator.add, [x[:, k] for k in range(x.shape[1])])
+    return add_all([x[:, k] for k in range(x.shape[1])])
 
 
 def equilibrium_speed(rho, free_speed_kmh, critical_vpkmpl, a):

@@ -18,10 +18,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from trafficjax.batching import columns, trailing
+from trafficjax.batching import class_sum, columns, trailing
 from trafficjax.metanet import equations as eq
 from trafficjax.metanet.build import MetanetParams, build_network
-from trafficjax.metanet.classes import cap_pce, class_speeds, class_sum, effective_density, mix, split
+from trafficjax.metanet.classes import cap_pce, class_speeds, effective_density, mix, split
 from trafficjax.model import Model, StepFlows, StepInputs
 from trafficjax.network import Network
 
